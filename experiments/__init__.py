@@ -1,0 +1,1 @@
+"""experiments: see ARCHITECTURE in the README. Layering: experiments -> agents -> indolayout -> pointnav_env."""

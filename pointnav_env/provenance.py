@@ -1,0 +1,68 @@
+"""What produced a result: code version, machine, command; and atomic file writes."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+def code_version() -> str:
+    """``git describe``-style id of the checkout (``<sha>`` plus ``-dirty`` when modified),
+    or ``"unknown"`` outside a git checkout."""
+    try:
+        sha = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=REPO_ROOT,
+                             capture_output=True, text=True, timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=REPO_ROOT, capture_output=True, text=True, timeout=5,
+                               check=True).stdout.strip()
+        return sha + ("-dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def machine_info() -> dict[str, Any]:
+    """CPU count, platform, Python and key package versions."""
+    info: dict[str, Any] = {"python": sys.version.split()[0], "platform": platform.platform(),
+                            "cpus": os.cpu_count(), "processor": platform.processor()}
+    for mod in ("numpy", "trimesh", "pyrender", "torch", "gymnasium"):
+        try:
+            info[mod] = __import__(mod).__version__
+        except Exception:  # noqa: BLE001 - a missing package is just not reported
+            continue
+    return info
+
+
+def provenance(config: dict[str, Any] | None = None) -> dict[str, Any]:
+    """A block to store beside every result: command line, code version, machine, config."""
+    return {"command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
+            "code_version": code_version(), "machine": machine_info(), "config": config or {}}
+
+
+def write_atomic(path: str | Path, data: bytes | str) -> Path:
+    """Write ``data`` to ``path`` via a temporary file in the same folder and a rename, so
+    readers never see a half-written file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    raw = data.encode() if isinstance(data, str) else data
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(raw)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def write_json(path: str | Path, obj: Any) -> Path:
+    """:func:`write_atomic` of ``obj`` as indented JSON."""
+    return write_atomic(path, json.dumps(obj, indent=2, default=str) + "\n")

@@ -1,0 +1,17 @@
+"""Resolve a user's ``--catalog`` choice into a Sweet Home 3D catalog or ``None``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def open_catalog_or_none(choice: str | Path | None):
+    """``"auto"``: the installed catalog if present, else ``None``; ``"none"``/``None``: no
+    catalog; a path: that catalog (a missing path raises ``FileNotFoundError``)."""
+    from pointnav_env.scenes.sweethome import SweetHomeCatalog  # noqa: PLC0415
+
+    if choice is None or str(choice).lower() == "none":
+        return None
+    if str(choice).lower() == "auto":
+        return SweetHomeCatalog.open() if SweetHomeCatalog.available() else None
+    return SweetHomeCatalog.open(Path(choice))

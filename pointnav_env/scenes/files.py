@@ -1,0 +1,155 @@
+"""Scenes from mesh files a user brings: .glb / .gltf / .obj / .ply / .stl / .off.
+
+The file's geometry is rotated so that its up axis becomes the world's +Z, optionally
+scaled, and shifted so that the detected floor lies at z = 0 (the world convention). The up
+axis is ``"auto"`` by default: the axis carrying the most horizontal surface area (floors
+and ceilings), signed so that the upward-facing area lies below the downward-facing one.
+glTF files are nominally Y-up, but scene exports are often Z-up (Habitat's test scenes are),
+so guessing from the geometry is safer than trusting the format; pass ``up=`` to override.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from pointnav_env.conventions import UpAxis, up_axis_rotation
+from pointnav_env.scenes.scene import Scene, SceneMetadata, SceneObject, Texture
+from pointnav_env.topdown import NoFloorError, detect_floor_height
+
+SUPPORTED_SUFFIXES = (".glb", ".gltf", ".obj", ".ply", ".stl", ".off")
+_KEYWORDS = {"floor": "floor", "ground": "floor", "wall": "wall", "ceiling": "ceiling",
+             "door": "door_frame", "window": "window", "table": "table", "chair": "chair",
+             "bed": "bed", "sofa": "sofa", "couch": "sofa"}
+
+
+class SceneFileError(ValueError):
+    """A scene file is missing, unreadable or unusable; the message says which and why."""
+
+
+def guess_up_axis(mesh: trimesh.Trimesh) -> UpAxis:
+    """Guess the up axis of an indoor scene from its surfaces.
+
+    The axis is the one carrying the most surface area facing along it (floors, ceilings,
+    table tops). Its sign puts the bulk of the surface area in the lower half, as furniture
+    and floor slabs make it in rooms; if the area is balanced (an empty box), upward-facing
+    normals are taken to lie below downward-facing ones (a room seen from inside)."""
+    n, area, centers = mesh.face_normals, mesh.area_faces, mesh.triangles_center
+    k = int(np.argmax([area[np.abs(n[:, i]) > 0.95].sum() for i in range(3)]))
+    name = "xyz"[k]
+    lo, hi = mesh.bounds[0, k], mesh.bounds[1, k]
+    mean = float(np.average(centers[:, k], weights=area + 1e-12))
+    if abs(mean - (lo + hi) / 2) > 0.02 * max(hi - lo, 1e-9):
+        positive = mean < (lo + hi) / 2
+    else:
+        up_mask, down_mask = n[:, k] > 0.95, n[:, k] < -0.95
+        positive = True
+        if up_mask.any() and down_mask.any():
+            positive = (np.average(centers[up_mask, k], weights=area[up_mask])
+                        <= np.average(centers[down_mask, k], weights=area[down_mask]))
+    return name if positive else f"-{name}"  # type: ignore[return-value]
+
+
+def _category(name: str) -> str:
+    low = name.lower()
+    for key, cat in _KEYWORDS.items():
+        if key in low:
+            return cat
+    return "mesh"
+
+
+def _visual_parts(mesh: trimesh.Trimesh, name: str
+                  ) -> tuple[np.ndarray, Texture | None, np.ndarray | None]:
+    """Albedo (N, 4) uint8 per vertex, and a texture with UVs if the mesh has one."""
+    n = len(mesh.vertices)
+    vis = mesh.visual
+    if isinstance(vis, trimesh.visual.texture.TextureVisuals):
+        mat = vis.material
+        image = getattr(mat, "baseColorTexture", None) or getattr(mat, "image", None)
+        base = getattr(mat, "baseColorFactor", None)
+        if base is None:
+            base = getattr(mat, "main_color", None)
+        color = np.full((n, 4), 255, np.uint8)
+        if base is not None:
+            b = np.asarray(base, float).ravel()
+            b = b * 255 if b.max() <= 1.0 else b
+            color[:, :len(b[:4])] = np.clip(b[:4], 0, 255).astype(np.uint8)
+        if image is not None and vis.uv is not None and len(vis.uv) == n:
+            img = np.asarray(image.convert("RGB"))
+            uv = np.asarray(vis.uv, np.float32).copy()
+            uv[:, 1] = 1.0 - uv[:, 1]  # glTF/OBJ v goes up; pyrender samples images top-down
+            return color, Texture(f"{name}:texture", np.ascontiguousarray(img)), uv
+        return color, None, None
+    vc = np.asarray(vis.vertex_colors) if hasattr(vis, "vertex_colors") else None
+    if vc is None or len(vc) != n:
+        vc = np.full((n, 4), 200, np.uint8)
+    return vc.astype(np.uint8), None, None
+
+
+def load_scene_file(path: str | Path, up: UpAxis | str = "auto", scale: float = 1.0) -> Scene:
+    """Load a mesh file as a :class:`Scene`.
+
+    Args:
+        path: the file (.glb, .gltf, .obj, .ply, .stl, .off).
+        up: the file's up axis ("x", "y", "z", "-x", "-y", "-z"), or "auto" to guess it.
+        scale: multiplies all coordinates (for files not in metres).
+
+    Raises:
+        SceneFileError: missing, unsupported, unreadable or empty file, or no floor.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise SceneFileError(f"scene file {str(p)!r} does not exist; check the path "
+                             f"(relative paths are relative to {Path.cwd()})")
+    if p.suffix.lower() not in SUPPORTED_SUFFIXES:
+        raise SceneFileError(f"scene file {str(p)!r} has unsupported type {p.suffix!r}; "
+                             f"supported: {', '.join(SUPPORTED_SUFFIXES)}")
+    if scale <= 0:
+        raise SceneFileError(f"scale must be positive, got {scale}")
+    try:
+        loaded = trimesh.load(str(p), force="scene")
+    except Exception as e:
+        raise SceneFileError(f"could not read scene file {str(p)!r}: {e}. Is it a valid "
+                             f"{p.suffix} file?") from e
+    meshes = [(name, g) for name, g in _world_geometry(loaded) if len(g.faces)]
+    if not meshes:
+        raise SceneFileError(f"scene file {str(p)!r} holds no triangles")
+    combined = trimesh.util.concatenate([trimesh.Trimesh(g.vertices, g.faces, process=False)
+                                         for _, g in meshes])
+    up_axis = guess_up_axis(combined) if up == "auto" else up
+    rot = up_axis_rotation(up_axis)  # raises ValueError on a bad name
+    rot[:3, :3] *= scale
+    combined.apply_transform(rot)
+    try:
+        floor_z = detect_floor_height(combined)
+    except NoFloorError as e:
+        raise SceneFileError(f"scene file {str(p)!r} (up axis {up_axis!r}): {e}") from e
+    shift = np.eye(4)
+    shift[2, 3] = -floor_z
+    objects = []
+    for k, (name, g) in enumerate(meshes):
+        color, tex, uv = _visual_parts(g, name)
+        m = trimesh.Trimesh(g.vertices, g.faces, process=False)
+        m.apply_transform(shift @ rot)
+        m.visual.vertex_colors = color
+        objects.append(SceneObject(f"{k:03d}_{name}", _category(name), m, texture=tex, uv=uv,
+                                   source=f"file:{p.name}"))
+    meta = SceneMetadata(source=f"file:{p.resolve()}", params={
+        "up": up_axis, "up_requested": up, "scale": scale, "floor_offset": float(floor_z)})
+    return Scene(objects, meta, floor_z=0.0)
+
+
+def _world_geometry(loaded: trimesh.Scene) -> list[tuple[str, trimesh.Trimesh]]:
+    """Every geometry instance of a trimesh scene, transformed into the file's frame."""
+    out = []
+    for node in loaded.graph.nodes_geometry:
+        transform, geom_name = loaded.graph[node]
+        g = loaded.geometry[geom_name]
+        if not isinstance(g, trimesh.Trimesh):
+            continue
+        g = g.copy()
+        g.apply_transform(transform)
+        out.append((str(node), g))
+    return out

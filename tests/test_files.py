@@ -1,0 +1,92 @@
+"""Scene files: the real habitat-sim test scene, up axes, and bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from pointnav_env.navmap import NavMap
+from pointnav_env.render import Renderer
+from pointnav_env.scenes.files import SceneFileError, guess_up_axis, load_scene_file
+
+
+def test_simple_room_loads_z_up_with_floor_at_zero(simple_room_path):
+    scene = load_scene_file(simple_room_path)  # auto-detects the Z-up storage
+    assert scene.metadata.params["up"] == "z"
+    explicit = load_scene_file(simple_room_path, up="z")
+    np.testing.assert_allclose(scene.bounds, explicit.bounds)
+    (x0, y0, z0), (x1, y1, z1) = scene.bounds
+    assert 10.0 < x1 - x0 < 11.0 and 10.0 < y1 - y0 < 11.5  # about 10.5 m x 10.8 m
+    assert 1.5 < z1 < 2.5  # the tallest object stands on the floor at z = 0
+    nav = NavMap.from_mesh(scene.combined_mesh(), floor_z=0.0)
+    assert nav.topdown.floor_z == 0.0
+    assert 80.0 < nav.navigable_area < 115.0  # the floor minus its objects and the margin
+    assert nav.island_list[0].area > 0.95 * nav.navigable_area
+
+
+def test_simple_room_has_its_table_as_legs_and_free_floor_beneath(simple_room_path):
+    scene = load_scene_file(simple_room_path)
+    nav = NavMap.from_mesh(scene.combined_mesh(), floor_z=0.0, resolution=0.025)
+    layout = nav.topdown.layout_classes()
+    # the table top spans x, y in [-0.45, 0.95] with legs at the corners of [-0.08, 0.58]
+    r, c = nav.grid.world_to_cell(np.array([0.25, 0.25]))
+    assert layout[r, c] == 2  # free between the legs
+    r, c = nav.grid.world_to_cell(np.array([0.5, 0.5]))
+    assert layout[r, c] == 1  # a leg
+
+
+def test_simple_room_renders(simple_room_path):
+    scene = load_scene_file(simple_room_path)
+    rgb, depth = Renderer(64, 64, scene=scene).render(-3.0, -3.0, 0.8)
+    assert rgb.std() > 3 and (depth > 0).any()
+
+
+def test_yup_file_is_rotated_into_z_up(tmp_path):
+    room = trimesh.creation.box(extents=[6.0, 0.1, 5.0])  # floor slab in a Y-up file
+    table = trimesh.creation.box(extents=[1.0, 0.8, 1.0])
+    table.apply_translation([1.0, 0.45, 0.5])
+    path = tmp_path / "yup.glb"
+    trimesh.Scene([room, table]).export(path)
+    scene = load_scene_file(path)
+    assert scene.metadata.params["up"] == "y"
+    assert scene.bounds[1, 2] == pytest.approx(0.8, abs=0.01)  # table top above the floor
+    assert load_scene_file(path, up="y").bounds.tolist() == scene.bounds.tolist()
+
+
+def test_guess_up_axis_on_rotated_room():
+    slab = trimesh.creation.box(extents=[8.0, 6.0, 0.1])
+    box = trimesh.creation.box(extents=[1.0, 1.0, 1.0])
+    box.apply_translation([0, 0, 0.55])
+    mesh = trimesh.util.concatenate([slab, box])
+    assert guess_up_axis(mesh) == "z"
+    flipped = mesh.copy()
+    flipped.apply_transform(trimesh.transformations.rotation_matrix(np.pi, [1, 0, 0]))
+    assert guess_up_axis(flipped) == "-z"
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(SceneFileError, match="does not exist"):
+        load_scene_file(tmp_path / "nope.glb")
+
+
+def test_unsupported_suffix(tmp_path):
+    p = tmp_path / "scene.fbx"
+    p.write_text("x")
+    with pytest.raises(SceneFileError, match="supported: .glb"):
+        load_scene_file(p)
+
+
+def test_corrupt_file(tmp_path):
+    p = tmp_path / "broken.glb"
+    p.write_bytes(b"glTF\x02\x00\x00\x00garbage")
+    with pytest.raises(SceneFileError, match="could not read|no triangles"):
+        load_scene_file(p)
+
+
+def test_file_without_floor(tmp_path):
+    p = tmp_path / "wall.ply"
+    wall = trimesh.Trimesh([[0, 0, 0], [3, 0, 0], [3, 0, 2.5], [0, 0, 2.5]], [[0, 1, 2], [0, 2, 3]])
+    wall.export(p)
+    with pytest.raises(SceneFileError, match="no upward-facing"):
+        load_scene_file(p, up="z")
