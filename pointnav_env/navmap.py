@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from pointnav_env.conventions import AGENT_RADIUS, GLOBAL_MAP_RESOLUTION, GridSpec
+from pointnav_env.conventions import AGENT_HEIGHT, AGENT_RADIUS, GLOBAL_MAP_RESOLUTION, GridSpec
 from pointnav_env.topdown import TopDownMaps, compute_topdown
 
 _NEIGHBOURS = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
@@ -77,11 +77,12 @@ class NavMap:
     @classmethod
     def from_mesh(cls, mesh, resolution: float = GLOBAL_MAP_RESOLUTION,
                   agent_radius: float = AGENT_RADIUS, floor_z: float | None = None,
-                  margin: float = 0.5) -> NavMap:
-        """Compute the top-down layers of a world-frame mesh and the navigable grid."""
+                  margin: float = 0.5, agent_height: float = AGENT_HEIGHT) -> NavMap:
+        """Compute the top-down layers of a world-frame mesh and the navigable grid for an
+        agent of ``agent_radius`` and ``agent_height`` metres."""
         b = mesh.bounds
         grid = GridSpec.covering(b[0, :2], b[1, :2], resolution, margin)
-        return cls(compute_topdown(mesh, grid, floor_z), agent_radius)
+        return cls(compute_topdown(mesh, grid, floor_z, body_height=agent_height), agent_radius)
 
     # --- point queries ----------------------------------------------------------------
     def _cell(self, xy) -> tuple[int, int]:

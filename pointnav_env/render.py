@@ -36,10 +36,31 @@ class RenderError(RuntimeError):
     """Rendering could not start; the message says what to install or set."""
 
 
-def _patch_msaa() -> None:
-    """Make pyrender's offscreen framebuffer use ``_SharedGL.samples`` MSAA samples instead
-    of its fixed 4: without multisampling, llvmpipe renders 1.8x (128 px) to 3.4x (512 px)
-    faster (measured in ``experiments/bench_world.py``)."""
+def _sorted_mesh_nodes(self, scene) -> list:
+    """Opaque meshes nearest first (early depth rejection), then transparent ones farthest
+    first; ties broken by node name, so that the draw order -- and so the winner between
+    coincident faces -- is the same in every process and every run. pyrender's own sort
+    leaves ties in set order, which made two identical scenes render differently."""
+    cam = scene.get_pose(scene.main_camera_node)[:3, 3]
+
+    def dist(n) -> float:
+        c = getattr(n, "_indopointnav_center", None)
+        return float(np.linalg.norm((scene.get_pose(n)[:3, 3] if c is None else c) - cam))
+
+    solid = [n for n in scene.mesh_nodes if not n.mesh.is_transparent]
+    trans = [n for n in scene.mesh_nodes if n.mesh.is_transparent]
+    solid.sort(key=lambda n: (dist(n), n.name or ""))
+    trans.sort(key=lambda n: (-dist(n), n.name or ""))
+    return solid + trans
+
+
+def _patch_pyrender() -> None:
+    """Two changes to pyrender's renderer, made once per process:
+
+    * the offscreen framebuffer uses ``_SharedGL.samples`` MSAA samples instead of a fixed
+      4: without multisampling llvmpipe renders about 1.5x (128 px) to 2x (512 px) faster
+      (``experiments/bench_world.py``);
+    * a deterministic draw order (:func:`_sorted_mesh_nodes`)."""
     import pyrender.renderer as pr_renderer  # noqa: PLC0415
     from OpenGL import GL  # noqa: PLC0415
 
@@ -51,6 +72,7 @@ def _patch_msaa() -> None:
                                                    height)
 
     pr_renderer.glRenderbufferStorageMultisample = storage
+    pr_renderer.Renderer._sorted_mesh_nodes = _sorted_mesh_nodes
     pr_renderer._indopointnav_patched = True
 
 
@@ -60,6 +82,7 @@ class _SharedGL:
     renderer: Any = None
     size: tuple[int, int] = (0, 0)
     samples: int = 0
+    forked_with_gl: bool = False
 
     @classmethod
     def get(cls, width: int, height: int, samples: int = 0) -> Any:
@@ -68,9 +91,11 @@ class _SharedGL:
             cls.renderer._renderer._delete_main_framebuffer()  # rebuilt on the next frame
         cls.samples = samples
         if cls.renderer is None:
+            if cls.forked_with_gl:
+                raise RenderError(FORK_HELP)
             try:
                 import pyrender  # noqa: PLC0415  (imported lazily: no GL at import time)
-                _patch_msaa()
+                _patch_pyrender()
                 cls.renderer = pyrender.OffscreenRenderer(width, height)
             except Exception as e:  # pragma: no cover - depends on the machine
                 raise RenderError(f"{GL_HELP} (platform "
@@ -89,6 +114,24 @@ class _SharedGL:
                 cls.renderer.delete()
             finally:
                 cls.renderer = None
+
+
+FORK_HELP = (
+    "this process was forked from one that had already started OpenGL, and Mesa cannot "
+    "start a new context after such a fork (it hangs). Start worker processes with "
+    "'spawn' or 'forkserver', e.g. gymnasium.vector.AsyncVectorEnv(env_fns, "
+    "context='spawn') with picklable env_fns (functools.partial(gymnasium.make, ...)), or "
+    "create the workers before the parent renders anything.")
+
+
+def _forget_gl_after_fork() -> None:
+    """A forked child must not touch its parent's GL context; if there was one, refuse to
+    start GL in the child (with a clear error) rather than hang."""
+    _SharedGL.forked_with_gl = _SharedGL.renderer is not None or _SharedGL.forked_with_gl
+    _SharedGL.renderer, _SharedGL.size = None, (0, 0)
+
+
+os.register_at_fork(after_in_child=_forget_gl_after_fork)
 
 
 def camera_pose_matrix(x: float, y: float, yaw: float, height: float,
@@ -145,7 +188,8 @@ def _build_pyrender_scene(scene: Scene) -> tuple[Any, list[tuple[Any, np.ndarray
         prim = pyrender.Primitive(positions=pos, indices=faces,
                                   color_0=np.concatenate([colors[i] for i in idx]),
                                   material=materials[tex_id], **kwargs)
-        node = pr.add(pyrender.Mesh([prim]))
+        node = pr.add(pyrender.Mesh([prim]), name=f"chunk_{len(chunks):04d}")
+        node._indopointnav_center = 0.5 * (pos.min(0) + pos.max(0)).astype(np.float64)
         chunks.append((node, np.stack([pos[:, :2].min(0), pos[:, :2].max(0)])))
     return pr, chunks
 

@@ -214,14 +214,16 @@ def _fill_small_free(free: np.ndarray, obstacle: np.ndarray, max_cells: int) -> 
 
 
 def compute_topdown(mesh: trimesh.Trimesh, grid: GridSpec, floor_z: float | None = None,
-                    min_free_region_m2: float = 1.2) -> TopDownMaps:
+                    min_free_region_m2: float = 1.2,
+                    body_height: float = OBSTACLE_MAX_HEIGHT) -> TopDownMaps:
     """All layers of a world-frame mesh (Z up, metres) on ``grid``.
 
-    ``floor_z`` defaults to :func:`detect_floor_height`. Cost: one multi-hit ray per cell
-    plus the triangles once per band."""
+    ``floor_z`` defaults to :func:`detect_floor_height`; ``body_height`` is the top of the
+    body band (the agent's height, 1.5 m by default). Cost: one multi-hit ray per cell plus
+    the triangles once per band."""
     fz = detect_floor_height(mesh) if floor_z is None else float(floor_z)
     hits = cast_columns(mesh, grid)
-    body = _band_layer(mesh, grid, hits, fz, BODY_BAND)
+    body = _band_layer(mesh, grid, hits, fz, Band(BODY_BAND.lo, body_height))
     layout = _band_layer(mesh, grid, hits, fz, LAYOUT_BAND)
     view = _band_layer(mesh, grid, hits, fz, VIEW_BAND)
     floor_hit = hits.up & (np.abs(hits.z - fz) <= FLOOR_TOLERANCE)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 
 import numpy as np
@@ -132,3 +133,31 @@ def test_impossible_parameters_raise_clear_errors():
         FloorPlanParams(area_range=(20.0, 30.0), num_rooms_range=(8, 10))
     with pytest.raises(ValueError, match="wall_height"):
         HouseParams(wall_height=(1.0, 1.5))
+
+
+def test_house_with_sweet_home_catalog_builds_and_renders(tmp_path):
+    import os
+
+    from pointnav_env.render import Renderer
+    from pointnav_env.scenes.sweethome import SweetHomeCatalog
+
+    if not SweetHomeCatalog.available():
+        if os.environ.get("CI"):
+            pytest.fail("CI must install sweethome3d-furniture (scripts/install.sh does)")
+        pytest.skip("Sweet Home 3D catalog not installed")
+    cat = SweetHomeCatalog.open(cache_dir=tmp_path)
+    params = HouseParams(furnish=dataclasses.replace(HouseParams().furnish, catalog_prob=1.0))
+    scene = generate_house(4, params, catalog=cat)
+    catalog_objects = [o for o in scene.objects if o.source != "procedural"]
+    assert len(catalog_objects) >= 3
+    assert len(scene.metadata.licenses) >= 1
+    assert all(r.creator and r.license for r in scene.metadata.licenses)
+    assert {r.asset for r in scene.metadata.licenses} <= {o.source for o in catalog_objects}
+    nav = NavMap.from_mesh(scene.combined_mesh(), floor_z=0.0)
+    assert nav.island_list[0].area >= 0.9 * nav.navigable_area
+    r = Renderer(64, 64, scene=scene)
+    obj = catalog_objects[0]
+    cx, cy = obj.mesh.bounds.mean(axis=0)[:2]
+    p = nav.sample_navigable_point(np.random.default_rng(0), island=1)
+    rgb, depth = r.render(float(p[0]), float(p[1]), float(np.arctan2(cy - p[1], cx - p[0])))
+    assert rgb.std() > 3 and (depth > 0).mean() > 0.99

@@ -147,3 +147,25 @@ def test_antialias_option_renders_the_same_geometry(wall_scene):
     d0 = Renderer(64, 64, scene=wall_scene).render(1.0, 0.0, 0.0)[1]
     d4 = Renderer(64, 64, scene=wall_scene, antialias=True).render(1.0, 0.0, 0.0)[1]
     assert np.abs(d0[5:25] - d4[5:25]).max() < 0.01
+
+
+def test_fork_after_gl_fails_clearly_instead_of_hanging(wall_scene):
+    import multiprocessing as mp
+
+    Renderer(16, 16, scene=wall_scene).render(1.0, 0.0, 0.0)  # GL is live in this process
+
+    ctx = mp.get_context("fork")
+    q = ctx.Queue()
+    p = ctx.Process(target=_render_in_child, args=(wall_scene, q))
+    p.start()
+    p.join(60)
+    assert not p.is_alive()
+    assert "spawn" in q.get(timeout=5)
+
+
+def _render_in_child(scene, q):
+    try:
+        Renderer(16, 16, scene=scene).render(1.0, 0.0, 0.0)
+        q.put("rendered")
+    except RenderError as e:
+        q.put(str(e))

@@ -1,0 +1,173 @@
+"""The agent in a scene: its pose, Habitat-style discrete motion with collisions against the
+navigable map, and the camera frame at the current pose (rendered once per pose).
+
+Motion: a forward step advances along the heading in sub-steps of ``collision_step`` metres
+and stops at the last navigable position (``collided``); with ``allow_sliding`` the blocked
+remainder is tried along the X and Y axes, like Habitat's sliding. Turns never collide.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from pointnav_env.conventions import (AGENT_HEIGHT, AGENT_RADIUS, CAMERA_HEIGHT, FORWARD_STEP,
+                                      HFOV_DEG, TURN_ANGLE_DEG, wrap_angle)
+from pointnav_env.render import Renderer
+from pointnav_env.scene_sets import BundleCache, SceneBundle
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Agent body, camera and motion. Metres, degrees at this user-facing edge."""
+
+    width: int = 128
+    height: int = 128
+    hfov_deg: float = HFOV_DEG
+    agent_radius: float = AGENT_RADIUS
+    agent_height: float = AGENT_HEIGHT
+    camera_height: float = CAMERA_HEIGHT
+    forward_step: float = FORWARD_STEP
+    turn_angle_deg: float = TURN_ANGLE_DEG
+    allow_sliding: bool = False
+    collision_step: float = 0.01
+    scene_cache: int = 4
+
+    def __post_init__(self) -> None:
+        for name in ("width", "height"):
+            if getattr(self, name) < 8:
+                raise ValueError(f"{name} must be at least 8 pixels, got {getattr(self, name)}")
+        if not 0 < self.camera_height <= self.agent_height + 0.5:
+            raise ValueError(f"camera_height {self.camera_height} must be in (0, agent_height]")
+        if self.forward_step <= 0 or self.turn_angle_deg <= 0:
+            raise ValueError("forward_step and turn_angle_deg must be positive")
+
+
+@dataclass
+class AgentState:
+    """Pose in the world frame: metres and radians (yaw CCW from +X)."""
+
+    x: float
+    y: float
+    yaw: float
+
+    @property
+    def xy(self) -> np.ndarray:
+        return np.array([self.x, self.y])
+
+
+@dataclass(frozen=True)
+class MoveResult:
+    """What a motion did: distance travelled (m) and whether it hit something."""
+
+    moved: float
+    collided: bool
+
+
+class Simulator:
+    """Holds the current scene, the agent and a renderer. Pickles without GL state or
+    scene caches; those are rebuilt (deterministically) on first use."""
+
+    def __init__(self, config: SimConfig, catalog="auto") -> None:
+        self.config = config
+        self.catalog = catalog
+        self._cache = BundleCache(config.scene_cache, catalog, config.agent_radius,
+                                  config.agent_height)
+        self.renderer = Renderer(config.width, config.height, config.hfov_deg,
+                                 config.camera_height)
+        self.scene_id: str | None = None
+        self._bundle: SceneBundle | None = None
+        self.agent = AgentState(0.0, 0.0, 0.0)
+        self._frame: tuple[np.ndarray, np.ndarray] | None = None
+
+    # --- scene ------------------------------------------------------------------------
+    def load_scene(self, scene_id: str) -> SceneBundle:
+        """Switch to ``scene_id`` (built once and cached)."""
+        if scene_id != self.scene_id or self._bundle is None:
+            self._bundle = self._cache.get(scene_id)
+            self.scene_id = scene_id
+            self.renderer.set_scene(self._bundle.scene)
+            self._frame = None
+        return self._bundle
+
+    @property
+    def bundle(self) -> SceneBundle:
+        if self._bundle is None:
+            if self.scene_id is None:
+                raise RuntimeError("no scene loaded; call reset() first")
+            self.load_scene(self.scene_id)
+        return self._bundle  # type: ignore[return-value]
+
+    # --- agent ------------------------------------------------------------------------
+    def set_agent(self, x: float, y: float, yaw: float) -> None:
+        self.agent = AgentState(float(x), float(y), float(wrap_angle(yaw)))
+        self._frame = None
+
+    def _free(self, x: float, y: float) -> bool:
+        return self.bundle.navmap.is_navigable((x, y))
+
+    def _advance(self, x: float, y: float, dx: float, dy: float) -> tuple[float, float, bool]:
+        """Move by (dx, dy) in sub-steps; stop before the first non-navigable one."""
+        dist = math.hypot(dx, dy)
+        n = max(1, int(math.ceil(dist / self.config.collision_step)))
+        for k in range(1, n + 1):
+            nx, ny = x + dx * k / n, y + dy * k / n
+            if not self._free(nx, ny):
+                return x + dx * (k - 1) / n, y + dy * (k - 1) / n, True
+        return x + dx, y + dy, False
+
+    def forward_result(self, x: float, y: float, yaw: float, distance: float | None = None
+                       ) -> tuple[float, float, bool]:
+        """Where a forward step from (x, y, yaw) would end, and whether it collides; the
+        agent is not moved (followers use this to look ahead)."""
+        d = self.config.forward_step if distance is None else float(distance)
+        dx, dy = d * math.cos(yaw), d * math.sin(yaw)
+        nx, ny, hit = self._advance(x, y, dx, dy)
+        if hit and self.config.allow_sliding:
+            rx, ry = x + dx - nx, y + dy - ny
+            options = [self._advance(nx, ny, rx, 0.0), self._advance(nx, ny, 0.0, ry)]
+            nx, ny, _ = max(options, key=lambda o: math.hypot(o[0] - nx, o[1] - ny))
+        return nx, ny, hit
+
+    def move_forward(self, distance: float | None = None) -> MoveResult:
+        """Step ``distance`` (default the configured step) along the heading."""
+        a = self.agent
+        x, y, hit = self.forward_result(a.x, a.y, a.yaw, distance)
+        moved = math.hypot(x - a.x, y - a.y)
+        self.set_agent(x, y, a.yaw)
+        return MoveResult(moved, hit)
+
+    def turn(self, angle: float) -> MoveResult:
+        """Turn by ``angle`` radians (positive = left / counter-clockwise)."""
+        self.set_agent(self.agent.x, self.agent.y, self.agent.yaw + angle)
+        return MoveResult(0.0, False)
+
+    # --- sensing ----------------------------------------------------------------------
+    def frame(self) -> tuple[np.ndarray, np.ndarray]:
+        """RGB (H, W, 3) uint8 and depth (H, W) float32 metres at the current pose, rendered
+        once per pose."""
+        if self._frame is None:
+            self.bundle  # noqa: B018  (make sure the scene is loaded into the renderer)
+            a = self.agent
+            self._frame = self.renderer.render(a.x, a.y, a.yaw)
+        return self._frame
+
+    def geodesic_to(self, goal_xy) -> float:
+        """Geodesic distance (m) from the agent to a world point."""
+        return self.bundle.navmap.geodesic_distance(self.agent.xy, goal_xy)
+
+    def close(self) -> None:
+        self.renderer.close()
+        self._cache.clear()
+        self._bundle = None
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_bundle"], state["_frame"] = None, None
+        state["_cache"] = BundleCache(self.config.scene_cache, self.catalog,
+                                      self.config.agent_radius, self.config.agent_height)
+        state["renderer"] = Renderer(self.config.width, self.config.height,
+                                     self.config.hfov_deg, self.config.camera_height)
+        return state
