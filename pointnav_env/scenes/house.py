@@ -44,8 +44,12 @@ class HouseParams:
     trim_color: tuple[int, int, int] = (235, 232, 225)
     light_intensity: tuple[float, float] = (0.7, 1.0)
     ambient: tuple[float, float] = (0.42, 0.52)
+    material_variant: str = "standard"  # or "shifted": paints and floors never used otherwise
 
     def __post_init__(self) -> None:
+        if self.material_variant not in mats.MATERIAL_VARIANTS:
+            raise ValueError(f"unknown material_variant {self.material_variant!r}; valid: "
+                             f"{', '.join(mats.MATERIAL_VARIANTS)}")
         lo, hi = self.wall_height
         if not 2.2 <= lo <= hi <= 4.0:
             raise ValueError(f"wall_height must lie within [2.2, 4.0] m, got {self.wall_height}")
@@ -273,8 +277,9 @@ def generate_house(seed: int | np.random.Generator, params: HouseParams | None =
     pieces = wall_pieces(plan, t_in, p.exterior_wall_thickness)
     interior = _interior(plan, pieces)
     plaster = Texture("plaster", mats.plaster_texture(rng))
-    paint = {r.name: mats.wall_material(rng, r.name, plaster).color for r in plan.rooms}
-    floors = {r.name: mats.floor_material(rng, r.room_type, r.name) for r in plan.rooms}
+    v = p.material_variant
+    paint = {r.name: mats.wall_material(rng, r.name, plaster, v).color for r in plan.rooms}
+    floors = {r.name: mats.floor_material(rng, r.room_type, r.name, v) for r in plan.rooms}
     b = _Builder()
     _build_walls(b, plan, pieces, height, door_h, paint, plaster, p.trim_color, rng, p.window_prob)
     _build_floors(b, plan, interior, pieces, height, floors, (246, 246, 244))

@@ -31,6 +31,18 @@ CARPET_TONES: tuple[tuple[int, int, int], ...] = (
     (150, 140, 128), (120, 110, 100), (160, 150, 170), (110, 120, 130), (170, 160, 140),
 )
 
+# The "shifted" variant: paints, tones and floor patterns that the standard variant never
+# uses, for a generalisation split (materials never seen in training).
+SHIFTED_WALL_PAINTS: tuple[tuple[int, int, int], ...] = (
+    (168, 188, 204), (204, 168, 146), (158, 174, 146), (214, 198, 150), (184, 164, 190),
+    (140, 150, 160), (222, 180, 170),
+)
+SHIFTED_WOOD_TONES: tuple[tuple[int, int, int], ...] = ((92, 60, 44), (210, 184, 150), (150, 80, 50))
+SHIFTED_TILE_PAIRS: tuple[tuple[tuple[int, int, int], tuple[int, int, int]], ...] = (
+    ((235, 235, 230), (40, 40, 45)), ((200, 180, 150), (120, 90, 70)), ((170, 200, 210), (240, 240, 240)),
+)
+MATERIAL_VARIANTS = ("standard", "shifted")
+
 # Which floors a room type gets, with weights.
 ROOM_FLOORS: dict[str, tuple[tuple[str, float], ...]] = {
     "living_room": (("wood", 0.6), ("carpet", 0.2), ("stone", 0.2)),
@@ -140,8 +152,50 @@ def _weighted_choice(rng: np.random.Generator, options: tuple[tuple[str, float],
     return names[int(rng.choice(len(names), p=w / w.sum()))]
 
 
-def floor_material(rng: np.random.Generator, room_type: str, name: str) -> SurfaceMaterial:
-    """A floor for ``room_type``: kind drawn from :data:`ROOM_FLOORS`, colours jittered."""
+def checker_texture(rng: np.random.Generator, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Two-tone checkerboard tiles (shifted variant). (S, S, 3) uint8."""
+    s = TEXTURE_SIZE
+    ii, jj = np.meshgrid(np.arange(s) // (s // 2), np.arange(s) // (s // 2), indexing="ij")
+    img = np.where(((ii + jj) % 2 == 0)[..., None], a, b).astype(np.float32)
+    img *= (0.95 + 0.05 * _noise(rng, s, 16))[..., None]
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def terrazzo_texture(rng: np.random.Generator, base: np.ndarray) -> np.ndarray:
+    """Speckled terrazzo (shifted variant). (S, S, 3) uint8."""
+    s = TEXTURE_SIZE
+    img = np.tile(base.astype(np.float32), (s, s, 1))
+    n = int(rng.integers(150, 300))
+    ys, xs = rng.integers(0, s, n), rng.integers(0, s, n)
+    cols = rng.uniform(0.4, 1.3, (n, 1)) * base
+    for y, x, c in zip(ys, xs, cols):
+        cv2.circle(img, (int(x), int(y)), int(rng.integers(1, 4)), c.tolist(), -1)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def _shifted_floor(rng: np.random.Generator, name: str) -> SurfaceMaterial:
+    kind = ("diagonal_wood", "checker", "terrazzo")[int(rng.integers(3))]
+    if kind == "diagonal_wood":
+        base = _jitter(SHIFTED_WOOD_TONES[rng.integers(len(SHIFTED_WOOD_TONES))], rng)
+        img = wood_texture(rng, base, n_planks=int(rng.integers(6, 9)))
+        m = cv2.getRotationMatrix2D((TEXTURE_SIZE / 2, TEXTURE_SIZE / 2), 45, 1.42)
+        img = cv2.warpAffine(img, m, (TEXTURE_SIZE, TEXTURE_SIZE), borderMode=cv2.BORDER_WRAP)
+        repeat = rng.uniform(0.8, 1.2)
+    elif kind == "checker":
+        a, b = SHIFTED_TILE_PAIRS[rng.integers(len(SHIFTED_TILE_PAIRS))]
+        img, repeat = checker_texture(rng, _jitter(a, rng, 5), _jitter(b, rng, 5)), rng.uniform(0.5, 0.8)
+    else:
+        base = _jitter(SHIFTED_WALL_PAINTS[rng.integers(len(SHIFTED_WALL_PAINTS))], rng, 8)
+        img, repeat = terrazzo_texture(rng, base), rng.uniform(0.8, 1.2)
+    return SurfaceMaterial(Texture(f"{name}:{kind}", img), float(repeat), (255, 255, 255))
+
+
+def floor_material(rng: np.random.Generator, room_type: str, name: str,
+                   variant: str = "standard") -> SurfaceMaterial:
+    """A floor for ``room_type``: kind drawn from :data:`ROOM_FLOORS`, colours jittered;
+    ``variant="shifted"`` draws from patterns and tones the standard variant never uses."""
+    if variant == "shifted":
+        return _shifted_floor(rng, name)
     kind = _weighted_choice(rng, ROOM_FLOORS.get(room_type, ROOM_FLOORS["living_room"]))
     if kind == "wood":
         base = _jitter(WOOD_TONES[rng.integers(len(WOOD_TONES))], rng)
@@ -159,7 +213,10 @@ def floor_material(rng: np.random.Generator, room_type: str, name: str) -> Surfa
     return SurfaceMaterial(Texture(f"{name}:{kind}", img), float(repeat), (255, 255, 255))
 
 
-def wall_material(rng: np.random.Generator, name: str, plaster: Texture) -> SurfaceMaterial:
-    """Painted plaster: a paint colour from :data:`WALL_PAINTS`, jittered."""
-    paint = _jitter(WALL_PAINTS[rng.integers(len(WALL_PAINTS))], rng, 6)
+def wall_material(rng: np.random.Generator, name: str, plaster: Texture,
+                  variant: str = "standard") -> SurfaceMaterial:
+    """Painted plaster: a paint colour from :data:`WALL_PAINTS` (or the shifted paints),
+    jittered."""
+    paints = SHIFTED_WALL_PAINTS if variant == "shifted" else WALL_PAINTS
+    paint = _jitter(paints[rng.integers(len(paints))], rng, 6)
     return SurfaceMaterial(plaster, 1.5, tuple(int(c) for c in paint))

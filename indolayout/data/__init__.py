@@ -1,0 +1,1 @@
+"""The IndoScene-style layout dataset: splits, generation, files, loaders."""

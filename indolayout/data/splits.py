@@ -1,0 +1,79 @@
+"""Dataset splits by house, mirroring the thesis' scene sources (REFERENCE section 7).
+
+============  ============  ==============================================================
+split         subsets       role
+============  ============  ==============================================================
+``main``      train, val    the reference distribution (Gibson 4+'s role)
+``small``     train, val    fewer, smaller houses (Gibson Tiny's role)
+``large``     val           bigger houses with more rooms (Matterport3D's role)
+``shifted``   val           furniture models and surface materials never used in training
+                            (HM3D's role): the Sweet Home 3D library ``Scopia`` and the
+                            ``shifted`` material palette are held out of every other split
+============  ============  ==============================================================
+
+Every (split, subset) owns a disjoint range of house seeds, so no house is in two splits,
+and none is in the env's train / val / test sets either.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+from pointnav_env.scenes.floorplan import FloorPlanParams
+from pointnav_env.scenes.house import HouseParams
+from pointnav_env.scenes.placement import FurnishParams
+
+HELD_OUT_LIBRARY = "Scopia"
+TRAIN_LIBRARIES = ("BlendSwap-CC-0", "BlendSwap-CC-BY", "KatorLegaz")
+
+
+@dataclass(frozen=True)
+class DatasetSplit:
+    """One (split, subset): its house parameters and seed range."""
+
+    name: str
+    subset: str
+    seed_offset: int
+    params: HouseParams
+
+    @property
+    def key(self) -> str:
+        return f"{self.name}/{self.subset}"
+
+    def house_seeds(self, n: int) -> list[int]:
+        if not 0 < n < 1_000_000:
+            raise ValueError(f"number of houses must be in [1, 999999], got {n}")
+        return [self.seed_offset + i for i in range(n)]
+
+
+def _params(plan: FloorPlanParams, libraries: tuple[str, ...], variant: str = "standard"
+            ) -> HouseParams:
+    furnish = dataclasses.replace(FurnishParams(), catalog_libraries=libraries)
+    return HouseParams(plan=plan, furnish=furnish, material_variant=variant)
+
+
+_MAIN = FloorPlanParams()
+_SMALL = FloorPlanParams(area_range=(35.0, 90.0), area_median=60.0, area_sigma=0.3,
+                         num_rooms_range=(2, 4), corridor_prob=0.2, cut_corner_prob=0.1)
+_LARGE = FloorPlanParams(area_range=(180.0, 400.0), area_median=250.0, area_sigma=0.25,
+                         num_rooms_range=(7, 14), rooms_per_m2=1.0 / 22.0)
+
+DATASET_SPLITS: dict[str, DatasetSplit] = {
+    s.key: s for s in (
+        DatasetSplit("main", "train", 10_000_000, _params(_MAIN, TRAIN_LIBRARIES)),
+        DatasetSplit("main", "val", 11_000_000, _params(_MAIN, TRAIN_LIBRARIES)),
+        DatasetSplit("small", "train", 12_000_000, _params(_SMALL, TRAIN_LIBRARIES)),
+        DatasetSplit("small", "val", 13_000_000, _params(_SMALL, TRAIN_LIBRARIES)),
+        DatasetSplit("large", "val", 14_000_000, _params(_LARGE, TRAIN_LIBRARIES)),
+        DatasetSplit("shifted", "val", 15_000_000,
+                     _params(_MAIN, (HELD_OUT_LIBRARY,), variant="shifted")),
+    )
+}
+
+
+def get_split(key: str) -> DatasetSplit:
+    """A split by ``"name/subset"``; an unknown key lists the valid ones."""
+    if key not in DATASET_SPLITS:
+        raise ValueError(f"unknown dataset split {key!r}; valid: {', '.join(DATASET_SPLITS)}")
+    return DATASET_SPLITS[key]
