@@ -5,7 +5,8 @@ episodes are solvable and is the upper bound of every PointNav table.
 At each step it looks ahead over every heading reachable by turning (k x the turn angle,
 k = -n..n) followed by one forward step, simulated with the env's collision rule, and takes
 the first action toward the heading whose step ends geodesically closest to the goal
-(fewest turns among those within ``tolerance`` metres of the best). Unlike steering at the next path vertex, this never pushes into a
+(among headings within ``tolerance`` metres of the best, the one closest to the direction
+of the next vertex of the shortest path, so that the heading stays steady). Unlike steering at the next path vertex, this never pushes into a
 wall that the quantised headings cannot clear.
 """
 
@@ -17,6 +18,7 @@ import numpy as np
 
 from pointnav_env.env import MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, IndoPointNavEnv
 from pointnav_env.measures import STOP
+from pointnav_env.navmap import UnreachableError
 
 MIN_PROGRESS = 0.01  # m of geodesic a chosen forward step must gain
 
@@ -46,15 +48,35 @@ class ShortestPathFollower:
             return STOP
         turn = math.radians(env.config.turn_angle_deg)
         n = int(math.ceil(math.pi / turn))
-        ks = sorted(range(-n, n + 1), key=abs)
-        ends = [nav._sample(field, sim.forward_result(a.x, a.y, a.yaw + k * turn)[:2]) for k in ks]
-        best = min(ends)
+        ks = list(range(-n, n + 1))
+        ends = {k: nav._sample(field, sim.forward_result(a.x, a.y, a.yaw + k * turn)[:2])
+                for k in ks}
+        best = min(ends.values())
         best_k = None
-        if best <= here - MIN_PROGRESS:  # fewest turns among near-best headings
-            best_k = next(k for k, d in zip(ks, ends) if d <= best + self.tolerance)
+        if best <= here - MIN_PROGRESS:
+            # among headings whose step is near-best, the one closest to the direction of
+            # the next path vertex (then the fewest turns): steady headings, no zigzag
+            aim = self._aim(nav, a, goal)
+            good = [k for k in ks if ends[k] <= best + self.tolerance]
+
+            def err(k: int) -> float:
+                return abs(math.remainder(a.yaw + k * turn - aim, 2 * math.pi))
+
+            # keep going straight while within one turn step of the aim (hysteresis)
+            best_k = 0 if 0 in good and err(0) <= turn else min(good, key=lambda k: (err(k), abs(k)))
         if best_k is None:  # no heading makes progress: turn toward the goal and retry
             heading = math.atan2(goal[1] - a.y, goal[0] - a.x)
             return TURN_LEFT if math.sin(heading - a.yaw) >= 0 else TURN_RIGHT
         if best_k == 0:
             return MOVE_FORWARD
         return TURN_LEFT if best_k > 0 else TURN_RIGHT
+
+    @staticmethod
+    def _aim(nav, a, goal: np.ndarray) -> float:
+        """Heading (rad) from the agent to the next vertex of the shortest path."""
+        try:
+            path = nav.shortest_path(a.xy, goal)
+        except UnreachableError:
+            path = np.array([a.xy, goal])
+        target = next((p for p in path[1:] if np.linalg.norm(p - a.xy) > 0.05), goal)
+        return math.atan2(target[1] - a.y, target[0] - a.x)
