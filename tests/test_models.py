@@ -1,0 +1,108 @@
+"""Layout models: shapes, parameter budgets, torchvision-compatible encoder, learning."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+import torch.nn.functional as F
+
+from indolayout.models import (MODELS, PatchDiscriminator, ResNet18, build_model,
+                               load_torchvision_weights, two_channel_to_classes)
+
+TORCHVISION_RESNET18_PARAMS = 11_689_512  # torchvision's resnet18(), classifier included
+FC_PARAMS = 512 * 1000 + 1000
+
+
+def _params(m) -> int:
+    return sum(p.numel() for p in m.parameters())
+
+
+def _forward(name, m, x):
+    if name == "occant_rgbd":
+        return m(x, torch.rand(x.shape[0], 2, 128, 128))
+    return m(x)
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+@pytest.mark.parametrize("size", [128, 256])
+def test_shapes_and_ranges(name, size):
+    torch.manual_seed(0)
+    m = build_model(name, input_size=size).eval()
+    with torch.no_grad():
+        y = _forward(name, m, torch.rand(2, 3, size, size))
+    channels = 3 if name == "indolayout" else 2
+    assert y.shape == (2, channels, 128, 128) and torch.isfinite(y).all()
+    if channels == 2:
+        classes = two_channel_to_classes(y)
+        assert classes.shape == (2, 128, 128) and set(classes.unique().tolist()) <= {0, 1, 2}
+
+
+def test_wrong_input_shape_is_named():
+    with pytest.raises(ValueError, match=r"\(B, 3, 128, 128\)"):
+        build_model("indolayout")(torch.rand(1, 3, 100, 100))
+    with pytest.raises(ValueError, match="projection"):
+        build_model("occant_rgbd")(torch.rand(1, 3, 128, 128))
+    with pytest.raises(ValueError, match="valid models"):
+        build_model("unet")
+
+
+def test_parameter_budgets_follow_the_thesis_ordering():
+    assert _params(ResNet18()) == TORCHVISION_RESNET18_PARAMS - FC_PARAMS
+    indo, occant = _params(build_model("indolayout")), _params(build_model("occant"))
+    assert indo < occant  # thesis: 14.35 M vs 19.86 M
+    assert 10e6 < indo < 16e6 and 16e6 < occant < 23e6
+
+
+def test_torchvision_named_weights_load(tmp_path):
+    src = ResNet18()
+    for p in src.parameters():
+        torch.nn.init.normal_(p)
+    state = dict(src.state_dict())
+    state["fc.weight"], state["fc.bias"] = torch.zeros(1000, 512), torch.zeros(1000)
+    path = tmp_path / "resnet18-tv.pth"
+    torch.save(state, path)
+    dst = ResNet18()
+    assert sorted(load_torchvision_weights(dst, path)) == ["fc.bias", "fc.weight"]
+    for (k, a), b in zip(src.state_dict().items(), dst.state_dict().values()):
+        assert torch.equal(a, b), k
+    bad = tmp_path / "bad.pth"
+    torch.save({"conv1.weight": torch.zeros(1)}, bad)
+    with pytest.raises((ValueError, RuntimeError)):
+        load_torchvision_weights(ResNet18(), bad)
+    with pytest.raises(FileNotFoundError, match="nothing is downloaded"):
+        load_torchvision_weights(ResNet18(), tmp_path / "none.pth")
+
+
+def test_one_step_lowers_the_loss_on_a_fixed_batch():
+    torch.manual_seed(0)
+    x = torch.rand(4, 3, 128, 128)
+    target = torch.randint(0, 3, (4, 128, 128))
+    for name in ("indolayout", "ans"):
+        m = build_model(name)
+        opt = torch.optim.Adam(m.parameters(), lr=1e-3)
+        losses = []
+        for _ in range(3):
+            y = m(x)
+            if name == "indolayout":
+                loss = F.cross_entropy(y, target)
+            else:
+                loss = F.binary_cross_entropy_with_logits(
+                    y, torch.stack([target == 1, target > 0], 1).float())
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            losses.append(loss.item())
+        assert losses[-1] < losses[0], (name, losses)
+
+
+def test_two_channel_conversion_rule():
+    logit = lambda p: torch.logit(torch.tensor(p))  # noqa: E731
+    cells = torch.stack([torch.stack([logit(0.9), logit(0.9)]),   # occupied
+                         torch.stack([logit(0.2), logit(0.9)]),   # free
+                         torch.stack([logit(0.9), logit(0.3)])])  # unexplored -> unknown
+    out = two_channel_to_classes(cells.T.reshape(1, 2, 1, 3))
+    assert out.flatten().tolist() == [1, 2, 0]
+
+
+def test_patch_discriminator_shape():
+    assert PatchDiscriminator()(torch.rand(2, 3, 128, 128)).shape == (2, 1, 8, 8)
