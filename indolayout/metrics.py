@@ -1,0 +1,109 @@
+"""Layout metrics (thesis section 5.4), accumulated over a split.
+
+Per class (occupied, free) and their mean:
+    IoU = TP / (TP + FP + FN) and F1 = 2 TP / (2 TP + FP + FN), counts summed over all
+    cells of all samples; AP, the area under the precision-recall curve of the class
+    probability over score thresholds (step-wise, as scikit-learn's average precision),
+    from 1000-bin score histograms so that a split of any size fits in memory;
+    Boundary IoU (Cheng et al., CVPR 2021): IoU restricted to the cells within ``d`` cells
+    of each mask's contour (``d`` = 2 % of the map diagonal, 4 cells at 128 x 128).
+SSIM (scikit-image) between the predicted and true class maps scaled to [0, 1], averaged
+over samples.
+
+Inputs are class indices {0 unknown, 1 occupied, 2 free} and, for AP, per-class
+probabilities; colours never enter.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from skimage.metrics import structural_similarity
+
+CLASSES = {"occupied": 1, "free": 2}
+BINS = 1000
+
+
+def boundary_band(mask: np.ndarray, d: int) -> np.ndarray:
+    """Cells of a boolean mask (H, W) within ``d`` cells of its contour (the mask minus its
+    erosion by a 3 x 3 kernel applied ``d`` times; the image border counts as outside)."""
+    m = np.pad(mask.astype(np.uint8), 1)
+    eroded = cv2.erode(m, np.ones((3, 3), np.uint8), iterations=d)
+    return (m.astype(bool) & ~eroded.astype(bool))[1:-1, 1:-1]
+
+
+def average_precision(pos_hist: np.ndarray, neg_hist: np.ndarray) -> float:
+    """AP from score histograms (bins ascending): thresholds from high to low, AP =
+    sum (R_k - R_{k-1}) P_k."""
+    tp = np.cumsum(pos_hist[::-1])
+    fp = np.cumsum(neg_hist[::-1])
+    total = tp[-1]
+    if total == 0:
+        return float("nan")
+    precision = tp / np.maximum(tp + fp, 1)
+    recall = tp / total
+    dr = np.diff(np.concatenate([[0.0], recall]))
+    return float((dr * precision).sum())
+
+
+@dataclass
+class LayoutMetrics:
+    """Accumulate with :meth:`update`, read with :meth:`compute`."""
+
+    boundary_d: int | None = None
+    _counts: dict = field(default_factory=lambda: {c: np.zeros(3, np.int64) for c in CLASSES})
+    _bnd: dict = field(default_factory=lambda: {c: np.zeros(2, np.int64) for c in CLASSES})
+    _pos: dict = field(default_factory=lambda: {c: np.zeros(BINS, np.int64) for c in CLASSES})
+    _neg: dict = field(default_factory=lambda: {c: np.zeros(BINS, np.int64) for c in CLASSES})
+    _ssim: list = field(default_factory=list)
+
+    def update(self, pred: np.ndarray, target: np.ndarray, probs: np.ndarray | None = None
+               ) -> None:
+        """pred, target: (B, H, W) or (H, W) class indices; probs: (B, 3, H, W) class
+        probabilities (needed for AP; omitted -> AP is not reported)."""
+        pred, target = np.asarray(pred), np.asarray(target)
+        if pred.shape != target.shape:
+            raise ValueError(f"pred {pred.shape} and target {target.shape} differ in shape")
+        if pred.ndim == 2:
+            pred, target = pred[None], target[None]
+            probs = None if probs is None else np.asarray(probs)[None]
+        h, w = target.shape[-2:]
+        d = self.boundary_d or max(1, int(round(0.02 * np.hypot(h, w))))
+        for name, c in CLASSES.items():
+            p, t = pred == c, target == c
+            tp = int((p & t).sum())
+            self._counts[name] += [tp, int((p & ~t).sum()), int((~p & t).sum())]
+            for pi, ti in zip(p, t):
+                bp, bt = boundary_band(pi, d), boundary_band(ti, d)
+                self._bnd[name] += [int((bp & bt).sum()), int((bp | bt).sum())]
+            if probs is not None:
+                s = np.clip((np.asarray(probs)[:, c] * BINS).astype(np.int64), 0, BINS - 1)
+                self._pos[name] += np.bincount(s[t], minlength=BINS)
+                self._neg[name] += np.bincount(s[~t], minlength=BINS)
+        for pi, ti in zip(pred, target):
+            self._ssim.append(structural_similarity(pi.astype(np.float64) / 2,
+                                                    ti.astype(np.float64) / 2, data_range=1.0))
+
+    def compute(self) -> dict[str, float]:
+        """Metrics in [0, 1]: ``iou_occupied``, ``iou_free``, ``iou_mean``, ``f1_*``,
+        ``ap_*`` (when probabilities were given), ``boundary_iou_*``, ``ssim``."""
+        if not self._ssim:
+            raise ValueError("no samples were accumulated; the split is empty")
+        out: dict[str, float] = {}
+        for name in CLASSES:
+            tp, fp, fn = self._counts[name]
+            out[f"iou_{name}"] = tp / max(tp + fp + fn, 1)
+            out[f"f1_{name}"] = 2 * tp / max(2 * tp + fp + fn, 1)
+            inter, union = self._bnd[name]
+            out[f"boundary_iou_{name}"] = inter / max(union, 1)
+            if self._pos[name].sum() + self._neg[name].sum():
+                out[f"ap_{name}"] = average_precision(self._pos[name], self._neg[name])
+        for k in ("iou", "f1", "boundary_iou", "ap"):
+            vals = [out[f"{k}_{n}"] for n in CLASSES if f"{k}_{n}" in out]
+            if vals:
+                out[f"{k}_mean"] = float(np.mean(vals))
+        out["ssim"] = float(np.mean(self._ssim))
+        out["samples"] = len(self._ssim)
+        return out
