@@ -1,0 +1,177 @@
+"""The IndoScene dataset on disk (format ``indoscene-v1``).
+
+::
+
+    <out>/<name>/<subset>/                 e.g. data/indoscene/main/train/
+        manifest.json                      format, split, config, provenance, houses, totals
+        house_<seed>/
+            rgb/<frame:06d>.png            (H, W, 3) 8-bit RGB
+            depth/<frame:06d>.png          16-bit PNG, millimetres (uint16), 0 = no hit;
+                                           clipped at 65.535 m
+            layout/<frame:06d>.png         8-bit amodal label, value = class * 127
+                                           (0 unknown, 127 occupied, 254 free)
+            visible/<frame:06d>.png        8-bit visible-only label, same encoding
+            poses.json                     {"frames": [{"frame", "x", "y", "yaw", "step"}]}
+                                           world frame, Z up, metres, yaw rad CCW from +X
+            house.json                     written LAST: scene_id, seed, split, num_frames,
+                                           filter counts, coverage, licenses, area_m2,
+                                           num_rooms, sha256 of every other file
+
+A house folder is written as ``house_<seed>.tmp/`` and renamed when complete, so a folder
+named ``house_<seed>/`` with a house.json is always whole.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+FORMAT = "indoscene-v1"
+LABEL_SCALE = 127
+DEPTH_MAX_MM = 65535
+FRAME_DIRS = ("rgb", "depth", "layout", "visible")
+HOUSE_JSON = "house.json"
+POSES_JSON = "poses.json"
+MANIFEST_JSON = "manifest.json"
+
+
+def house_dirname(seed: int) -> str:
+    return f"house_{int(seed)}"
+
+
+def frame_name(k: int) -> str:
+    return f"{int(k):06d}.png"
+
+
+# --- encodings ----------------------------------------------------------------------------
+def encode_label(classes: np.ndarray) -> np.ndarray:
+    """(H, W) class indices in {0, 1, 2} -> (H, W) uint8 ``class * 127``."""
+    c = np.asarray(classes)
+    if c.ndim != 2:
+        raise ValueError(f"label must be (H, W), got shape {c.shape}")
+    if c.size and (c.min() < 0 or c.max() > 2):
+        raise ValueError(f"label classes must be in {{0, 1, 2}}, got range [{c.min()}, {c.max()}]")
+    return (c.astype(np.uint8) * LABEL_SCALE).astype(np.uint8)
+
+
+def decode_label(image: np.ndarray) -> np.ndarray:
+    """(H, W) uint8 in {0, 127, 254} -> (H, W) uint8 class indices; other values raise."""
+    im = np.asarray(image)
+    if im.ndim != 2:
+        raise ValueError(f"label image must be single-channel (H, W), got shape {im.shape}")
+    bad = (im % LABEL_SCALE != 0) | (im > 2 * LABEL_SCALE)
+    if bad.any():
+        raise ValueError(f"label image has values outside {{0, 127, 254}}: "
+                         f"{sorted(set(np.unique(im[bad]).tolist()))[:5]}")
+    return (im // LABEL_SCALE).astype(np.uint8)
+
+
+def encode_depth(depth: np.ndarray) -> np.ndarray:
+    """Depth (H, W) or (H, W, 1) float metres -> (H, W) uint16 millimetres (rounded);
+    non-finite or <= 0 (no hit) -> 0; clipped at 65.535 m."""
+    d = np.asarray(depth, dtype=np.float64)
+    if d.ndim == 3 and d.shape[-1] == 1:
+        d = d[..., 0]
+    if d.ndim != 2:
+        raise ValueError(f"depth must be (H, W) or (H, W, 1), got shape {d.shape}")
+    mm = np.where(np.isfinite(d) & (d > 0), np.rint(d * 1000.0), 0.0)
+    return np.clip(mm, 0, DEPTH_MAX_MM).astype(np.uint16)
+
+
+def decode_depth(image: np.ndarray) -> np.ndarray:
+    """(H, W) uint16 millimetres -> (H, W, 1) float32 metres (0 = no hit)."""
+    im = np.asarray(image)
+    if im.ndim != 2 or im.dtype != np.uint16:
+        raise ValueError(f"depth image must be (H, W) uint16, got {im.shape} {im.dtype}")
+    return (im.astype(np.float32) / 1000.0)[..., None]
+
+
+# --- frames -------------------------------------------------------------------------------
+def _write_png(path: Path, image: np.ndarray) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(str(path), image):
+        raise OSError(f"could not write {path}")
+
+
+def _read_png(path: Path, flags: int = cv2.IMREAD_UNCHANGED) -> np.ndarray:
+    im = cv2.imread(str(path), flags)
+    if im is None:
+        raise FileNotFoundError(f"missing or unreadable image {path}")
+    return im
+
+
+def write_frame(folder: str | Path, k: int, sample: dict[str, np.ndarray]) -> None:
+    """Write frame ``k`` of a house folder. ``sample``: ``rgb`` (H, W, 3) uint8 RGB,
+    ``depth`` (H, W[, 1]) float m, ``local_map`` and ``visible_map`` (128, 128) classes."""
+    folder = Path(folder)
+    rgb = np.asarray(sample["rgb"])
+    if rgb.ndim != 3 or rgb.shape[-1] != 3 or rgb.dtype != np.uint8:
+        raise ValueError(f"rgb must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
+    name = frame_name(k)
+    _write_png(folder / "rgb" / name, np.ascontiguousarray(rgb[..., ::-1]))  # cv2 is BGR
+    _write_png(folder / "depth" / name, encode_depth(sample["depth"]))
+    _write_png(folder / "layout" / name, encode_label(sample["local_map"]))
+    _write_png(folder / "visible" / name, encode_label(sample["visible_map"]))
+
+
+def read_frame(folder: str | Path, k: int) -> dict[str, np.ndarray]:
+    """Frame ``k`` of a house folder: ``rgb`` (H, W, 3) uint8 RGB, ``depth`` (H, W, 1)
+    float32 m, ``local_map`` / ``visible_map`` (128, 128) uint8 classes."""
+    folder, name = Path(folder), frame_name(k)
+    rgb = _read_png(folder / "rgb" / name, cv2.IMREAD_COLOR)[..., ::-1]
+    return {"rgb": np.ascontiguousarray(rgb),
+            "depth": decode_depth(_read_png(folder / "depth" / name)),
+            "local_map": decode_label(_read_png(folder / "layout" / name)),
+            "visible_map": decode_label(_read_png(folder / "visible" / name))}
+
+
+def read_poses(folder: str | Path) -> list[dict[str, Any]]:
+    """The ``frames`` list of a house folder's poses.json."""
+    return json.loads((Path(folder) / POSES_JSON).read_text())["frames"]
+
+
+# --- checksums ----------------------------------------------------------------------------
+def sha256_file(path: str | Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def folder_checksums(folder: str | Path, exclude: tuple[str, ...] = (HOUSE_JSON,)
+                     ) -> dict[str, str]:
+    """sha256 of every file under ``folder`` (relative POSIX paths, sorted), except
+    ``exclude``."""
+    folder = Path(folder)
+    out = {}
+    for p in sorted(folder.rglob("*")):
+        rel = p.relative_to(folder).as_posix()
+        if p.is_file() and rel not in exclude:
+            out[rel] = sha256_file(p)
+    return out
+
+
+def read_house_json(folder: str | Path) -> dict[str, Any] | None:
+    """A finished house's house.json, or ``None`` when missing or unreadable."""
+    p = Path(folder) / HOUSE_JSON
+    try:
+        info = json.loads(p.read_text())
+    except (OSError, ValueError):
+        return None
+    return info if isinstance(info, dict) and "num_frames" in info else None
+
+
+def verify_house(folder: str | Path) -> list[str]:
+    """Files whose checksum disagrees with house.json (empty when the folder is intact)."""
+    info = read_house_json(folder)
+    if info is None:
+        return [HOUSE_JSON]
+    now = folder_checksums(folder)
+    want = info.get("sha256", {})
+    return sorted(k for k in set(now) | set(want) if now.get(k) != want.get(k))
