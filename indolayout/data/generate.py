@@ -83,6 +83,10 @@ class DatasetConfig:
     catalog: str = "auto"  # Sweet Home 3D: "auto" (if installed), "none", or a path
     explore: ExploreConfig = field(default_factory=ExploreConfig)
     filter: FilterConfig = field(default_factory=FilterConfig)
+    # render at render_scale x image_size: the visible-only label is projected from the
+    # finer depth (at 128 px depth the floor beyond ~2 m is too sparse to label), and the
+    # RGB saved is the area-downsampled (anti-aliased) render
+    render_scale: int = 2
 
     def __post_init__(self) -> None:
         unknown = set(self.houses_per_split) - set(DATASET_SPLITS)
@@ -111,12 +115,27 @@ PRESETS: dict[str, DatasetConfig] = {
     "paper": DatasetConfig(
         "paper", 512, {"main/train": 72, "main/val": 12, "small/train": 25, "small/val": 5,
                        "large/val": 11, "shifted/val": 20}, frames_per_house=256,
-        record_every=2),
+        record_every=2, render_scale=1),
     # tests and smoke runs
     "tiny": DatasetConfig(
         "tiny", 64, dict.fromkeys(_ALL, 2), frames_per_house=20, record_every=1,
         explore=ExploreConfig(max_steps=200)),
 }
+
+
+def downsample_obs(obs: dict, scale: int) -> dict:
+    """RGB area-averaged and depth point-sampled (cell centres; 0 stays "no hit") by an
+    integer ``scale``; the 128 x 128 labels are unchanged."""
+    if scale == 1:
+        return obs
+    import cv2  # noqa: PLC0415
+
+    rgb = np.asarray(obs["rgb"])
+    h, w = rgb.shape[0] // scale, rgb.shape[1] // scale
+    out = dict(obs)
+    out["rgb"] = cv2.resize(rgb, (w, h), interpolation=cv2.INTER_AREA)
+    out["depth"] = np.ascontiguousarray(np.asarray(obs["depth"])[scale // 2::scale, scale // 2::scale])
+    return out
 
 
 def get_preset(name: str) -> DatasetConfig:
@@ -186,7 +205,7 @@ def build_house(key: str, seed: int, config: DatasetConfig, folder: str | Path,
     tmp.mkdir(parents=True)
     scene = generate_house(seed, split.params, catalog=open_catalog_or_none(catalog_resolved))
     scene_id = f"house/{seed}"
-    env = make_house_env(scene_id, scene, image_size=config.image_size)
+    env = make_house_env(scene_id, scene, image_size=config.image_size * config.render_scale)
     counts = dict.fromkeys(FILTER_RULES, 0)
     poses, recorded, coverage = [], 0, 0.0
     bar = None
@@ -202,12 +221,13 @@ def build_house(key: str, seed: int, config: DatasetConfig, folder: str | Path,
             if st.step % config.record_every:
                 continue
             recorded += 1
-            reason = filter_reason(st.obs, config.filter)
+            obs = downsample_obs(st.obs, config.render_scale)
+            reason = filter_reason(obs, config.filter)
             if reason is not None:
                 counts[reason] += 1
                 continue
             k = len(poses)
-            fmt.write_frame(tmp, k, st.obs)
+            fmt.write_frame(tmp, k, obs)
             poses.append({"frame": k, "x": st.x, "y": st.y, "yaw": st.yaw, "step": st.step})
             if bar is not None:
                 bar.update(1)
