@@ -187,3 +187,17 @@ def test_exploration_covers_a_small_house():
         assert [(s.x, s.y, s.yaw) for s in ex2.run()] == [(s.x, s.y, s.yaw) for s in steps]
     finally:
         env.close()
+
+
+def test_downsample_obs_areas_rgb_and_point_samples_depth():
+    from indolayout.data.generate import downsample_obs
+
+    rgb = np.zeros((4, 4, 3), np.uint8)
+    rgb[:2, :2] = 200  # one 2x2 block
+    depth = np.arange(16, dtype=np.float32).reshape(4, 4, 1)
+    labels = np.full((128, 128), 2, np.uint8)
+    out = downsample_obs({"rgb": rgb, "depth": depth, "local_map": labels}, 2)
+    assert out["rgb"].shape == (2, 2, 3) and out["rgb"][0, 0, 0] == 200 and out["rgb"][1, 1, 0] == 0
+    np.testing.assert_array_equal(out["depth"][..., 0], [[5, 7], [13, 15]])
+    assert out["local_map"] is labels
+    assert downsample_obs({"rgb": rgb}, 1)["rgb"] is rgb
