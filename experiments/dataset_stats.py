@@ -90,7 +90,7 @@ def _throughput(ds: IndoSceneDataset, workers: int, cfg: DatasetStatsConfig) -> 
     t0 = time.perf_counter()
     count = sum(next(it)["rgb"].shape[0] for _ in range(cfg.bench_batches))
     dt = time.perf_counter() - t0
-    del it, loader
+    del it
     return count / dt
 
 

@@ -84,7 +84,13 @@ class SceneBundle:
 def build_bundle(scene_id: str, catalog="auto", agent_radius: float = AGENT_RADIUS,
                  up: str = "auto", agent_height: float = AGENT_HEIGHT) -> SceneBundle:
     """Load a scene and compute its navigability (5 cm) and fine layout (2.5 cm) maps."""
-    scene = load_scene(scene_id, catalog=catalog, up=up)
+    return bundle_from_scene(scene_id, load_scene(scene_id, catalog=catalog, up=up),
+                             agent_radius, agent_height)
+
+
+def bundle_from_scene(scene_id: str, scene: Scene, agent_radius: float = AGENT_RADIUS,
+                      agent_height: float = AGENT_HEIGHT) -> SceneBundle:
+    """The maps of an already built ``scene`` (e.g. a house with its own HouseParams)."""
     mesh = scene.combined_mesh()
     navmap = NavMap.from_mesh(mesh, resolution=GLOBAL_MAP_RESOLUTION, agent_radius=agent_radius,
                               floor_z=scene.floor_z, agent_height=agent_height)
@@ -113,6 +119,13 @@ class BundleCache:
         while len(self._items) > self.capacity:
             self._items.popitem(last=False)
         return bundle
+
+    def put(self, bundle: SceneBundle) -> None:
+        """Add a bundle built elsewhere (it counts toward the capacity like any other)."""
+        self._items[bundle.scene_id] = bundle
+        self._items.move_to_end(bundle.scene_id)
+        while len(self._items) > self.capacity:
+            self._items.popitem(last=False)
 
     def clear(self) -> None:
         self._items.clear()

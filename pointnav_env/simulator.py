@@ -16,7 +16,7 @@ import numpy as np
 from pointnav_env.conventions import (AGENT_HEIGHT, AGENT_RADIUS, CAMERA_HEIGHT, FORWARD_STEP,
                                       HFOV_DEG, TURN_ANGLE_DEG, wrap_angle)
 from pointnav_env.render import Renderer
-from pointnav_env.scene_sets import BundleCache, SceneBundle
+from pointnav_env.scene_sets import BundleCache, SceneBundle, bundle_from_scene
 
 
 @dataclass(frozen=True)
@@ -91,6 +91,14 @@ class Simulator:
             self.renderer.set_scene(self._bundle.scene)
             self._frame = None
         return self._bundle
+
+    def add_scene(self, scene_id: str, scene) -> SceneBundle:
+        """Make an already built :class:`Scene` available under ``scene_id`` (for scenes
+        the id alone cannot rebuild, such as houses with their own HouseParams)."""
+        bundle = bundle_from_scene(scene_id, scene, self.config.agent_radius,
+                                   self.config.agent_height)
+        self._cache.put(bundle)
+        return bundle
 
     @property
     def bundle(self) -> SceneBundle:

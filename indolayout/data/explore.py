@@ -29,11 +29,11 @@ Motion
 Scenes with their own HouseParams
     The env only takes scene ids and builds ``house/<seed>`` with default HouseParams. Dataset
     splits need their own params (sizes, held-out furniture library, shifted materials), so
-    :func:`make_house_env` builds the Scene itself and pre-populates the env's scene cache
-    (``env.sim._cache._items[scene_id]``) with :func:`bundle_from_scene`, a mirror of
-    :func:`pointnav_env.scene_sets.build_bundle` that starts from a Scene. Writing the house
-    to a .glb instead would lose its semantics and textures. The cache holds up to 4 scenes
-    and the env is given only this one, so the entry is never evicted.
+    :func:`make_house_env` builds the Scene itself and hands it to the env's simulator with
+    ``env.sim.add_scene`` (which computes its maps with
+    :func:`pointnav_env.scene_sets.bundle_from_scene`). Writing the house to a .glb instead
+    would lose its semantics and textures. The cache holds up to 4 scenes and the env is
+    given only this one, so the entry is never evicted.
 """
 
 from __future__ import annotations
@@ -44,32 +44,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pointnav_env.conventions import (AGENT_HEIGHT, AGENT_RADIUS, GLOBAL_MAP_RESOLUTION,
-                                      LOCAL_MAP_RESOLUTION, GridSpec, difficulty_of)
+from pointnav_env.conventions import (difficulty_of)
 from pointnav_env.env import MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, IndoPointNavEnv
 from pointnav_env.episodes import PointNavEpisode
-from pointnav_env.navmap import NavMap
-from pointnav_env.scene_sets import SceneBundle
 from pointnav_env.scenes.scene import Scene
-from pointnav_env.topdown import compute_topdown
 
 VALID_ACTIONS = (MOVE_FORWARD, TURN_LEFT, TURN_RIGHT)
 DATASET_SENSORS = ("rgb", "depth", "pose", "local_map", "visible_map")
 MIN_PROGRESS = 0.01  # m of geodesic a forward step must gain (as in the follower)
-
-
-def bundle_from_scene(scene_id: str, scene: Scene, agent_radius: float = AGENT_RADIUS,
-                      agent_height: float = AGENT_HEIGHT) -> SceneBundle:
-    """The env's per-scene bundle for an already built ``scene``; mirrors
-    :func:`pointnav_env.scene_sets.build_bundle` (navmap at 5 cm, fine layout at 2.5 cm with
-    a 3.5 m margin)."""
-    mesh = scene.combined_mesh()
-    navmap = NavMap.from_mesh(mesh, resolution=GLOBAL_MAP_RESOLUTION, agent_radius=agent_radius,
-                              floor_z=scene.floor_z, agent_height=agent_height)
-    b = mesh.bounds
-    grid = GridSpec.covering(b[0, :2], b[1, :2], LOCAL_MAP_RESOLUTION, margin=3.5)
-    fine = compute_topdown(mesh, grid, scene.floor_z)
-    return SceneBundle(scene_id, scene, navmap, fine, fine.layout_classes())
 
 
 def make_house_env(scene_id: str, scene: Scene, *, image_size: int | tuple[int, int] = 128,
@@ -79,9 +61,7 @@ def make_house_env(scene_id: str, scene: Scene, *, image_size: int | tuple[int, 
     ``scene_id``, by pre-populating its scene cache (see the module docstring)."""
     env = IndoPointNavEnv(scenes=[scene_id], sensors=sensors, image_size=image_size,
                           catalog=catalog, **env_kwargs)
-    cfg = env.sim.config
-    env.sim._cache._items[scene_id] = bundle_from_scene(scene_id, scene, cfg.agent_radius,
-                                                        cfg.agent_height)
+    env.sim.add_scene(scene_id, scene)
     return env
 
 

@@ -8,14 +8,13 @@ seed and parameters gives the same geometry bit for bit.
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 import trimesh
 
 from pointnav_env.scenes import materials as mats
-from pointnav_env.scenes.floorplan import FloorPlan, FloorPlanParams, PlanDoor, generate_floor_plan
+from pointnav_env.scenes.floorplan import FloorPlan, FloorPlanParams, generate_floor_plan
 from pointnav_env.scenes.geometry import box_faces, colored_mesh, grid_face, planar_uv
 from pointnav_env.scenes.placement import FurnishParams, furnish_room
 from pointnav_env.scenes.scene import (Doorway, Light, Room, Scene, SceneMetadata, SceneObject,

@@ -70,6 +70,11 @@ def _jitter(rgb: tuple[int, int, int], rng: np.random.Generator, amount: float =
     return np.clip(np.asarray(rgb, float) + rng.normal(0.0, amount, 3), 0, 255)
 
 
+def _pick(rng: np.random.Generator, options: tuple):
+    """One of ``options``, uniformly."""
+    return options[rng.integers(len(options))]
+
+
 def _noise(rng: np.random.Generator, size: int, scale: int) -> np.ndarray:
     """Smooth tileable noise in [0, 1], (size, size): upsampled random grid, wrapped."""
     g = rng.random((scale, scale)).astype(np.float32)
@@ -176,16 +181,16 @@ def terrazzo_texture(rng: np.random.Generator, base: np.ndarray) -> np.ndarray:
 def _shifted_floor(rng: np.random.Generator, name: str) -> SurfaceMaterial:
     kind = ("diagonal_wood", "checker", "terrazzo")[int(rng.integers(3))]
     if kind == "diagonal_wood":
-        base = _jitter(SHIFTED_WOOD_TONES[rng.integers(len(SHIFTED_WOOD_TONES))], rng)
+        base = _jitter(_pick(rng, SHIFTED_WOOD_TONES), rng)
         img = wood_texture(rng, base, n_planks=int(rng.integers(6, 9)))
         m = cv2.getRotationMatrix2D((TEXTURE_SIZE / 2, TEXTURE_SIZE / 2), 45, 1.42)
         img = cv2.warpAffine(img, m, (TEXTURE_SIZE, TEXTURE_SIZE), borderMode=cv2.BORDER_WRAP)
         repeat = rng.uniform(0.8, 1.2)
     elif kind == "checker":
-        a, b = SHIFTED_TILE_PAIRS[rng.integers(len(SHIFTED_TILE_PAIRS))]
+        a, b = _pick(rng, SHIFTED_TILE_PAIRS)
         img, repeat = checker_texture(rng, _jitter(a, rng, 5), _jitter(b, rng, 5)), rng.uniform(0.5, 0.8)
     else:
-        base = _jitter(SHIFTED_WALL_PAINTS[rng.integers(len(SHIFTED_WALL_PAINTS))], rng, 8)
+        base = _jitter(_pick(rng, SHIFTED_WALL_PAINTS), rng, 8)
         img, repeat = terrazzo_texture(rng, base), rng.uniform(0.8, 1.2)
     return SurfaceMaterial(Texture(f"{name}:{kind}", img), float(repeat), (255, 255, 255))
 
@@ -198,17 +203,17 @@ def floor_material(rng: np.random.Generator, room_type: str, name: str,
         return _shifted_floor(rng, name)
     kind = _weighted_choice(rng, ROOM_FLOORS.get(room_type, ROOM_FLOORS["living_room"]))
     if kind == "wood":
-        base = _jitter(WOOD_TONES[rng.integers(len(WOOD_TONES))], rng)
+        base = _jitter(_pick(rng, WOOD_TONES), rng)
         img, repeat = wood_texture(rng, base, n_planks=int(rng.integers(3, 6))), rng.uniform(0.6, 1.0)
     elif kind == "tile":
-        base = _jitter(TILE_TONES[rng.integers(len(TILE_TONES))], rng, 8)
+        base = _jitter(_pick(rng, TILE_TONES), rng, 8)
         n = int(rng.integers(1, 3))
         img, repeat = tile_texture(rng, base, n), n * rng.uniform(0.3, 0.6)
     elif kind == "carpet":
-        base = _jitter(CARPET_TONES[rng.integers(len(CARPET_TONES))], rng, 15)
+        base = _jitter(_pick(rng, CARPET_TONES), rng, 15)
         img, repeat = carpet_texture(rng, base), 0.5
     else:
-        base = _jitter(TILE_TONES[rng.integers(len(TILE_TONES))], rng, 10)
+        base = _jitter(_pick(rng, TILE_TONES), rng, 10)
         img, repeat = stone_texture(rng, base), rng.uniform(0.8, 1.2)
     return SurfaceMaterial(Texture(f"{name}:{kind}", img), float(repeat), (255, 255, 255))
 
@@ -218,5 +223,5 @@ def wall_material(rng: np.random.Generator, name: str, plaster: Texture,
     """Painted plaster: a paint colour from :data:`WALL_PAINTS` (or the shifted paints),
     jittered."""
     paints = SHIFTED_WALL_PAINTS if variant == "shifted" else WALL_PAINTS
-    paint = _jitter(paints[rng.integers(len(paints))], rng, 6)
+    paint = _jitter(_pick(rng, paints), rng, 6)
     return SurfaceMaterial(plaster, 1.5, tuple(int(c) for c in paint))
