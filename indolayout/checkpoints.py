@@ -15,6 +15,9 @@ from pointnav_env.provenance import write_atomic
 
 FORMAT = "indolayout-checkpoint-v1"
 
+# torch.__version__ (a str subclass) inside recorded provenance: harmless to unpickle
+torch.serialization.add_safe_globals([torch.torch_version.TorchVersion])
+
 
 class CheckpointError(ValueError):
     """A checkpoint cannot be used; the message says why."""

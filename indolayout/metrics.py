@@ -23,6 +23,7 @@ import numpy as np
 from skimage.metrics import structural_similarity
 
 CLASSES = {"occupied": 1, "free": 2}
+REGIONS = ("visible", "hidden")
 BINS = 1000
 
 
@@ -107,3 +108,44 @@ class LayoutMetrics:
         out["ssim"] = float(np.mean(self._ssim))
         out["samples"] = len(self._ssim)
         return out
+
+
+@dataclass
+class AmodalAccuracy:
+    """The thesis' amodal analysis (section 6.2): how well the cells that are labelled but
+    *not visible* (amodal ground truth known, visible-only label unknown: behind furniture,
+    beyond the depth's reach) are predicted, against the cells that are visible.
+
+    Per region (``visible``, ``hidden``): accuracy (pred == target over its cells), IoU of
+    occupied and free restricted to its cells, and its share of the labelled cells."""
+
+    _n: dict = field(default_factory=lambda: {r: np.zeros(7, np.int64) for r in REGIONS})
+
+    def update(self, pred: np.ndarray, target: np.ndarray, visible: np.ndarray) -> None:
+        """pred, target (amodal), visible (visible-only label): (B, H, W) class indices."""
+        pred, target, visible = (np.asarray(a) for a in (pred, target, visible))
+        labelled = target > 0
+        for region, mask in (("visible", labelled & (visible > 0)),
+                             ("hidden", labelled & (visible == 0))):
+            p, t = pred[mask], target[mask]
+            row = [mask.sum(), (p == t).sum()]
+            for c in (1, 2):
+                row += [((p == c) & (t == c)).sum(), ((p == c) | (t == c)).sum()]
+            row.append(0)
+            self._n[region] += np.array(row, np.int64)
+
+    def compute(self) -> dict[str, float]:
+        total = sum(int(v[0]) for v in self._n.values())
+        if total == 0:
+            raise ValueError("no labelled cells were accumulated; the split is empty")
+        out: dict[str, float] = {}
+        for region, v in self._n.items():
+            n = max(int(v[0]), 1)
+            out[f"{region}_share"] = int(v[0]) / total
+            out[f"{region}_accuracy"] = int(v[1]) / n
+            out[f"{region}_iou_occupied"] = int(v[2]) / max(int(v[3]), 1)
+            out[f"{region}_iou_free"] = int(v[4]) / max(int(v[5]), 1)
+            out[f"{region}_iou_mean"] = (out[f"{region}_iou_occupied"]
+                                         + out[f"{region}_iou_free"]) / 2
+        return out
+

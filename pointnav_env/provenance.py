@@ -34,7 +34,7 @@ def machine_info() -> dict[str, Any]:
                             "cpus": os.cpu_count(), "processor": platform.processor()}
     for mod in ("numpy", "trimesh", "pyrender", "torch", "gymnasium"):
         try:
-            info[mod] = __import__(mod).__version__
+            info[mod] = str(__import__(mod).__version__)
         except Exception:  # noqa: BLE001 - a missing package is just not reported
             continue
     return info

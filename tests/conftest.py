@@ -32,3 +32,64 @@ def house3_navmap(house3):
     from pointnav_env.navmap import NavMap
 
     return NavMap.from_mesh(house3.combined_mesh(), floor_z=0.0)
+
+
+TOY_SPLITS = ("main/train", "main/val", "small/val", "large/val", "shifted/val")
+
+
+def write_toy_layout_dataset(root: Path, frames: int = 8, houses: int = 2, size: int = 128) -> Path:
+    """A learnable toy dataset in the on-disk ``indoscene-v1`` format, for training and table
+    smoke tests (not the generator): frame ``k`` shows a bright floor band whose height sets
+    how far the free area reaches; the amodal label is free up to that row with an occupied
+    strip on the left, the visible label loses the far third of it."""
+    import hashlib
+    import json
+
+    import cv2
+    import numpy as np
+
+    def sha(p: Path) -> str:
+        return hashlib.sha256(p.read_bytes()).hexdigest()
+
+    for split in TOY_SPLITS:
+        folder = root / split
+        manifest_houses = {}
+        for h in range(houses):
+            seed = 100 * TOY_SPLITS.index(split) + h
+            d = folder / f"house_{seed}"
+            for sub in ("rgb", "depth", "layout", "visible"):
+                (d / sub).mkdir(parents=True, exist_ok=True)
+            rows = []
+            for k in range(frames):
+                reach = 40 + 8 * ((k + h) % 8)          # rows of free space ahead
+                rgb = np.full((size, size, 3), 60, np.uint8)
+                rgb[size - size * reach // 128:, :] = (200, 190, 170)
+                rgb[:, : size // 8] = (30, 30, 90)
+                layout = np.zeros((128, 128), np.uint8)
+                layout[128 - reach:] = 2
+                layout[128 - reach:, :16] = 1
+                visible = layout.copy()
+                visible[128 - reach: 128 - reach + reach // 3] = 0
+                name = f"{k:06d}.png"
+                cv2.imwrite(str(d / "rgb" / name), rgb[..., ::-1])
+                cv2.imwrite(str(d / "depth" / name), np.full((size, size), 1500, np.uint16))
+                cv2.imwrite(str(d / "layout" / name), layout * 127)
+                cv2.imwrite(str(d / "visible" / name), visible * 127)
+                rows.append({"frame": k, "x": 0.1 * k, "y": 0.0, "yaw": 0.0, "step": k})
+            (d / "poses.json").write_text(json.dumps({"frames": rows}))
+            files = sorted(p for p in d.rglob("*") if p.is_file())
+            (d / "house.json").write_text(json.dumps({
+                "scene_id": d.name, "seed": seed, "split": split, "num_frames": frames,
+                "filter": {}, "coverage": 1.0, "licenses": [],
+                "sha256": {str(p.relative_to(d)): sha(p) for p in files}}))
+            manifest_houses[d.name] = {"num_frames": frames,
+                                       "sha256_house_json": sha(d / "house.json")}
+        (folder / "manifest.json").write_text(json.dumps({
+            "format": "indoscene-v1", "split": split, "config": {"toy": True}, "provenance": {},
+            "houses": manifest_houses, "totals": {"houses": houses, "frames": houses * frames}}))
+    return root
+
+
+@pytest.fixture(scope="session")
+def toy_layout_root(tmp_path_factory) -> Path:
+    return write_toy_layout_dataset(tmp_path_factory.mktemp("toy_layout"))

@@ -1,0 +1,221 @@
+"""The thesis' layout tables and figure, one command each (markdown + CSV + JSON + config):
+
+    python -m experiments.layout_tables --table comparison   # Table 6.1: models x val splits
+    python -m experiments.layout_tables --table ablation     # Table 6.2 (needs the ablation runs)
+    python -m experiments.layout_tables --table timing       # Table 6.4: params and FPS side by side
+    python -m experiments.layout_tables --table amodal       # thesis 6.2: hidden vs visible cells
+    python -m experiments.layout_tables --table qualitative  # Fig. 6.2: RGB | truth | each model
+    python -m experiments.layout_tables --table all
+
+Models come from the shipped weights (``indolayout/weights``) unless ``--runs DIR`` (use
+``DIR/<name>/best.pt``) or ``--checkpoint name=path`` says otherwise. Evaluations are cached
+under ``<out>/cache`` by checkpoint sha256, split and sample cap, so the tables that share an
+evaluation do not repeat it. Every model is scored against the amodal ground truth through the
+same 3-class conversion (``indolayout.inference``). The large and shifted splits measure
+generalisation: nothing is tuned on them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from experiments.layout_figures import qualitative_grid, timing_rows
+from experiments.report import write_table
+from indolayout.checkpoints import load_checkpoint
+from indolayout.data.dataset import IndoSceneDataset
+from indolayout.evaluate import evaluate_model
+from indolayout.weights import shipped_path
+from pointnav_env.provenance import write_json
+
+MODELS = ("ans", "occant", "indolayout", "occant_rgbd")
+LABELS = {"ans": "ANS RGB", "occant": "OccAnt RGB", "indolayout": "IndoLayout",
+          "occant_rgbd": "OccAnt RGBD (uses depth)"}
+VAL_SPLITS = ("main/val", "small/val", "large/val", "shifted/val")
+ABLATION = (("base", "ablation_base"), ("+ boundary loss", "ablation_boundary"),
+            ("+ discriminator", "ablation_discriminator"), ("+ self-attention", "ablation_attention"),
+            ("all", "indolayout"))
+METRIC_COLS = ("iou_occupied", "iou_free", "iou_mean", "f1_mean", "ap_mean", "ssim",
+               "boundary_iou_mean")
+METRIC_HEADERS = ("IoU occ", "IoU free", "mIoU", "F1 mean", "AP mean", "SSIM", "Boundary IoU")
+
+
+def checkpoint_for(name: str, a: argparse.Namespace) -> Path:
+    """The checkpoint of model/run ``name``: --checkpoint, else --runs, else shipped."""
+    explicit = dict(kv.split("=", 1) for kv in a.checkpoint)
+    if name in explicit:
+        return Path(explicit[name])
+    if a.runs:
+        path = Path(a.runs) / name / "best.pt"
+        if not path.exists():
+            raise FileNotFoundError(f"{path} does not exist; train it with `python -m "
+                                    f"experiments.train_suite` or pass --checkpoint {name}=PATH")
+        return path
+    return shipped_path(name)
+
+
+def cached_eval(ckpt: Path, split: str, a: argparse.Namespace) -> dict[str, Any]:
+    """Evaluation of ``ckpt`` on ``split`` (from the cache when present)."""
+    sha = hashlib.sha256(ckpt.read_bytes()).hexdigest()[:16]
+    key = f"{sha}_{split.replace('/', '-')}_{a.max_samples or 'all'}"
+    cache = Path(a.out) / "cache" / f"{key}.json"
+    if cache.exists():
+        return json.loads(cache.read_text())
+    model, blob = load_checkpoint(ckpt)
+    ds = IndoSceneDataset(a.data, split, image_size=model.config.input_size)
+    res = evaluate_model(blob["class"], model, ds, max_samples=a.max_samples,
+                         batch_size=a.batch_size, progress=True,
+                         desc=f"{blob['class']} {split}")
+    res.update({"checkpoint": str(ckpt), "sha256_16": sha, "model": blob["class"],
+                "split": split, "train_steps": blob["meta"].get("state", {}).get("step")})
+    write_json(cache, res)
+    return res
+
+
+def _config(a: argparse.Namespace, **kw: Any) -> dict[str, Any]:
+    return {"data": a.data, "max_samples": a.max_samples, "runs": a.runs,
+            "checkpoint": a.checkpoint, **kw}
+
+
+def comparison(a: argparse.Namespace) -> list[dict[str, Any]]:
+    rows, ckpts = [], {}
+    for split in a.splits:
+        for name in a.models:
+            ckpts[name] = str(checkpoint_for(name, a))
+            res = cached_eval(Path(ckpts[name]), split, a)
+            rows.append({"split": split, "model": LABELS.get(name, name), "key": name,
+                         **res["metrics"]})
+    notes = comparison_notes(rows)
+    write_table(a.out, "comparison", rows, ["split", "model", *METRIC_COLS],
+                _config(a, splits=a.splits, models=a.models, checkpoints=ckpts),
+                "Layout estimation on the val splits (Table 6.1), in %",
+                ["split", "model", *METRIC_HEADERS], percent=METRIC_COLS, notes=notes)
+    return rows
+
+
+def comparison_notes(rows: list[dict[str, Any]]) -> str:
+    """Sentences on the issue's targets, computed from the rows (main/val)."""
+    main = {r["key"]: r for r in rows if r["split"] == "main/val"}
+    if not {"indolayout", "occant", "ans"} <= set(main):
+        return ""
+    d1 = 100 * (main["indolayout"]["iou_mean"] - main["occant"]["iou_mean"])
+    d2 = 100 * (main["occant"]["iou_mean"] - main["ans"]["iou_mean"])
+    f1 = 100 * (main["indolayout"]["f1_mean"] - main["occant"]["f1_mean"])
+    return (f"On main/val: IndoLayout - OccAnt RGB = {d1:+.2f} mIoU ({f1:+.2f} F1), OccAnt RGB - "
+            f"ANS RGB = {d2:+.2f} mIoU (thesis, on Gibson 4+: +6.36 and +24.24). Encoders are "
+            "trained from scratch (no ImageNet weights can be downloaded here), for one epoch of "
+            "main/train at 128 px on 2 CPU cores (the `cpu` preset).")
+
+
+def ablation(a: argparse.Namespace) -> list[dict[str, Any]]:
+    rows = []
+    for label, run in ABLATION:
+        res = cached_eval(checkpoint_for(run, a), "main/val", a)
+        rows.append({"variant": label, "run": run, **res["metrics"]})
+    write_table(a.out, "ablation", rows, ["variant", *METRIC_COLS], _config(a),
+                "IndoLayout ablation on main/val (Table 6.2), in %",
+                ["variant", *METRIC_HEADERS], percent=METRIC_COLS,
+                notes="Each row adds one component to the base encoder-decoder (no attention, "
+                      "no discriminator, no boundary loss); 'all' has the three. Same data, "
+                      "seed and schedule. Thesis mIoU: 58.34, 58.75, 59.4, 60.51, 63.45.")
+    return rows
+
+
+def amodal(a: argparse.Namespace) -> list[dict[str, Any]]:
+    rows = []
+    for split in a.splits:
+        for name in a.models:
+            res = cached_eval(checkpoint_for(name, a), split, a)
+            rows.append({"split": split, "model": LABELS.get(name, name), **res["amodal"]})
+    cols = ["visible_accuracy", "hidden_accuracy", "visible_iou_mean", "hidden_iou_mean",
+            "hidden_share"]
+    write_table(a.out, "amodal", rows, ["split", "model", *cols], _config(a, splits=a.splits),
+                "Amodal analysis: labelled cells that depth sees vs those it does not, in %",
+                ["split", "model", "acc visible", "acc hidden", "mIoU visible", "mIoU hidden",
+                 "hidden share"], percent=cols,
+                notes="'hidden' = labelled in the amodal ground truth but unknown in the "
+                      "visible-only (depth projection) label: behind furniture, under tables, "
+                      "beyond the depth's reach. A visible-map predictor (ANS) can only guess "
+                      "there.")
+    return rows
+
+
+def timing(a: argparse.Namespace) -> list[dict[str, Any]]:
+    rows = timing_rows(list(a.models), a.sizes, a.repeats)
+    by = {(r["model"], r["input"], r["mode"]): r for r in rows}
+    notes = []
+    for size in a.sizes:
+        for mode in ("fp32", "bf16"):
+            i, o = by.get(("indolayout", size, mode)), by.get(("occant", size, mode))
+            if i and o:
+                notes.append(f"{size} px {mode}: IndoLayout runs at {i['fps'] / o['fps']:.2f}x "
+                             "OccAnt RGB's frames per second")
+    write_table(a.out, "timing", rows, ["model", "params_m", "input", "mode", "median_ms", "fps"],
+                _config(a, sizes=a.sizes, repeats=a.repeats),
+                "Parameters and frames per second, batch 1, measured side by side (Table 6.4)",
+                ["model", "params (M)", "input px", "mode", "median ms", "FPS"],
+                notes="; ".join(notes) + ". Rounds interleave the models so machine noise hits "
+                      "them alike. Output 3 x 128 x 128 (or 2 x 128 x 128). Thesis (GTX 1080 Ti, "
+                      "512 px): IndoLayout 14.35 M params, 61.02 FPS; OccAnt RGB 19.86 M, 33.1 FPS.")
+    return rows
+
+
+def qualitative(a: argparse.Namespace) -> Path:
+    ckpts = {name: checkpoint_for(name, a) for name in a.models}
+    path = qualitative_grid(ckpts, a.data, "main/val", Path(a.out) / "qualitative.png",
+                            num=a.num, labels=LABELS)
+    write_json(Path(a.out) / "qualitative.json", {"checkpoints": {k: str(v) for k, v in
+                                                                 ckpts.items()},
+                                                 **_config(a, num=a.num)})
+    return path
+
+
+TABLES = {"comparison": comparison, "ablation": ablation, "amodal": amodal, "timing": timing,
+          "qualitative": qualitative}
+
+
+def parse(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--table", action="append", choices=[*TABLES, "all"], default=None)
+    p.add_argument("--data", default="data/indoscene")
+    p.add_argument("--out", default="results/layout")
+    p.add_argument("--runs", default=None, help="use DIR/<name>/best.pt instead of shipped weights")
+    p.add_argument("--checkpoint", action="append", default=[], metavar="NAME=PATH")
+    p.add_argument("--models", default=",".join(MODELS))
+    p.add_argument("--splits", default=",".join(VAL_SPLITS))
+    p.add_argument("--max-samples", type=int, default=None, help="cap per split (spread evenly)")
+    p.add_argument("--batch-size", type=int, default=32)
+    p.add_argument("--sizes", default="128,512", help="timing input sizes")
+    p.add_argument("--repeats", type=int, default=30, help="timing rounds")
+    p.add_argument("--num", type=int, default=6, help="qualitative samples")
+    a = p.parse_args(argv)
+    a.models = a.models.split(",")
+    a.splits = a.splits.split(",")
+    a.sizes = [int(s) for s in a.sizes.split(",")]
+    return a
+
+
+def main(argv: list[str] | None = None) -> int:
+    a = parse(argv)
+    tables = a.table or ["all"]
+    if "all" in tables:
+        tables = list(TABLES)
+    for name in tables:
+        try:
+            out = TABLES[name](a)
+        except (FileNotFoundError, KeyError, ValueError) as e:
+            print(f"error in table {name}: {e}", file=sys.stderr)
+            return 2
+        print(f"{name}: written under {a.out}" + (f" ({out})" if isinstance(out, Path) else ""))
+        md = Path(a.out) / f"{name}.md"
+        if md.exists():
+            print(md.read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,62 @@
+"""Ship trained runs as the package's weights: evaluate each run's ``best.pt`` on the full
+val split of its training source, then write it in half precision to
+``indolayout/weights/<name>.pt`` and record it in ``indolayout/weights/manifest.json``.
+
+    python -m experiments.ship_weights --runs runs --names indolayout,ans,occant,occant_rgbd
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from indolayout.checkpoints import load_checkpoint
+from indolayout.data.dataset import IndoSceneDataset
+from indolayout.evaluate import evaluate_model
+from indolayout.objectives import target_key
+from indolayout.weights import ship
+
+
+def train_command(cfg: dict[str, Any], out: str | Path) -> str:
+    """The ``train_mapper`` command line that reproduces a run's config."""
+    flags = {"attention": "--no-attention", "discriminator": "--no-discriminator",
+             "boundary": "--no-boundary"}
+    parts = ["python -m experiments.train_mapper", f"--model {cfg['model']}", "--preset cpu",
+             f"--data {cfg['data_root']}", f"--out {out}"]
+    parts += [flag for key, flag in flags.items() if cfg.get(key) is False]
+    return " ".join(parts)
+
+
+def evaluate_and_ship(run: str | Path, name: str, command: str | None = None,
+                      batch_size: int = 32) -> dict[str, Any]:
+    """Evaluate ``run/best.pt`` on its val split (all samples) and ship it as ``name``."""
+    model, blob = load_checkpoint(Path(run) / "best.pt")
+    cfg = blob["meta"]["train_config"]
+    ds = IndoSceneDataset(cfg["data_root"], cfg["val_split"], image_size=cfg["input_size"])
+    res = evaluate_model(blob["class"], model, ds, target="layout", batch_size=batch_size,
+                         progress=True, desc=f"{name} {cfg['val_split']}")
+    own = (evaluate_model(blob["class"], model, ds, target=target_key(blob["class"]),
+                          batch_size=batch_size, progress=True, desc=f"{name} own target")
+           if target_key(blob["class"]) != "layout" else None)
+    metrics = {"split": cfg["val_split"], "amodal_target": res["metrics"],
+               **({"own_target_" + target_key(blob["class"]): own["metrics"]} if own else {})}
+    return ship(Path(run) / "best.pt", name, command or train_command(cfg, run), metrics)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--runs", default="runs")
+    p.add_argument("--names", default="indolayout,ans,occant,occant_rgbd")
+    a = p.parse_args(argv)
+    for name in a.names.split(","):
+        entry = evaluate_and_ship(Path(a.runs) / name, name)
+        m = entry["val_metrics"]["amodal_target"]
+        print(f"{name}: {entry['file']} {entry['megabytes']} MB, {m['samples']} val samples, "
+              f"mIoU {100 * m['iou_mean']:.1f}, F1 {100 * m['f1_mean']:.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

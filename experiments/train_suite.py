@@ -1,0 +1,52 @@
+"""Train every model of the thesis' tables, one run after another, resumably.
+
+    python -m experiments.train_suite --suite models     # IndoLayout, ANS, OccAnt, OccAnt RGBD
+    python -m experiments.train_suite --suite ablation   # base, +boundary, +disc, +attention
+
+Each run goes to ``<runs>/<run name>`` with the ``cpu`` preset (or ``--preset``); finished runs
+(with ``summary.json``) are skipped and interrupted ones resume. The ablation's "all" row is
+the ``indolayout`` run of the models suite (the same config)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from indolayout.train import get_train_config, train
+
+SUITES: dict[str, dict[str, dict]] = {
+    "models": {"indolayout": {"model": "indolayout"}, "ans": {"model": "ans"},
+               "occant": {"model": "occant"}, "occant_rgbd": {"model": "occant_rgbd"}},
+    "ablation": {
+        "ablation_base": {"attention": False, "discriminator": False, "boundary": False},
+        "ablation_boundary": {"attention": False, "discriminator": False},
+        "ablation_discriminator": {"attention": False, "boundary": False},
+        "ablation_attention": {"discriminator": False, "boundary": False},
+    },
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--suite", action="append", choices=list(SUITES), default=None)
+    p.add_argument("--preset", default="cpu")
+    p.add_argument("--data", default="data/indoscene")
+    p.add_argument("--runs", default="runs")
+    p.add_argument("--only", default=None, help="comma-separated run names")
+    a = p.parse_args(argv)
+    for suite in a.suite or ["models", "ablation"]:
+        for run, over in SUITES[suite].items():
+            if a.only and run not in a.only.split(","):
+                continue
+            out = Path(a.runs) / run
+            if (out / "summary.json").exists():
+                print(f"{run}: done already ({out / 'summary.json'})")
+                continue
+            cfg = get_train_config(a.preset, data_root=a.data, **{"model": "indolayout", **over})
+            print(f"{run}: {train(cfg, out)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

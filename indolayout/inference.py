@@ -1,0 +1,100 @@
+"""One interface over every layout model: what it takes, and its output as 3-class
+probabilities and classes.
+
+Every model is evaluated through the same conversion (REFERENCE section 3):
+
+* IndoLayout: softmax over its 3 logits; classes = argmax.
+* Two-channel models (ANS, OccAnt): ``p_exp = sigmoid(explored)``, ``p_occ =
+  sigmoid(occupied)``; probabilities (unknown, occupied, free) = (1 - p_exp, p_exp * p_occ,
+  p_exp * (1 - p_occ)); classes by the thresholds: explored = p_exp > 0.5, occupied =
+  explored and p_occ > 0.5 (:func:`indolayout.models.two_channel_to_classes`).
+
+Inputs: ``rgb`` (B, 3, S, S) float in [0, 1]; for OccAnt RGBD also ``projection``
+(B, 2, 128, 128), the (occupied, explored) indicator of the depth projection, which
+:func:`projection_from_classes` makes from a visible-only class map.
+"""
+
+from __future__ import annotations
+
+from contextlib import nullcontext
+
+import torch
+from torch import nn
+
+from indolayout.models import two_channel_to_classes
+
+THREE_CLASS = frozenset({"indolayout"})
+NEEDS_DEPTH = frozenset({"occant_rgbd"})
+
+
+def projection_from_classes(visible: torch.Tensor) -> torch.Tensor:
+    """(B, 128, 128) visible-only classes {0, 1, 2} -> (B, 2, 128, 128) float (occupied,
+    explored) indicators, the input of OccAnt RGBD."""
+    v = visible.long()
+    return torch.stack([v == 1, v > 0], 1).float()
+
+
+def autocast(device: torch.device | str, enabled: bool = True):
+    """bfloat16 autocast on CPU (2-4x faster than fp32 here), float16 on CUDA; a no-op when
+    disabled."""
+    dev = torch.device(device)
+    if not enabled:
+        return nullcontext()
+    dtype = torch.bfloat16 if dev.type == "cpu" else torch.float16
+    return torch.autocast(dev.type, dtype=dtype)
+
+
+def forward_logits(name: str, model: nn.Module, rgb: torch.Tensor,
+                   projection: torch.Tensor | None = None) -> torch.Tensor:
+    """Raw logits: (B, 3, 128, 128) for IndoLayout, (B, 2, 128, 128) otherwise."""
+    if name in NEEDS_DEPTH:
+        if projection is None:
+            raise ValueError(f"model {name!r} needs the depth projection (B, 2, 128, 128) "
+                             "besides rgb; use a depth-free model or pass projection")
+        return model(rgb, projection)
+    return model(rgb)
+
+
+def logits_to_probs(name: str, logits: torch.Tensor) -> torch.Tensor:
+    """Logits -> (B, 3, 128, 128) float32 probabilities over (unknown, occupied, free)."""
+    logits = logits.float()
+    if name in THREE_CLASS:
+        return logits.softmax(1)
+    p = torch.sigmoid(logits)
+    p_occ, p_exp = p[:, 0], p[:, 1]
+    return torch.stack([1 - p_exp, p_exp * p_occ, p_exp * (1 - p_occ)], 1)
+
+
+def logits_to_classes(name: str, logits: torch.Tensor) -> torch.Tensor:
+    """Logits -> (B, 128, 128) int64 classes."""
+    if name in THREE_CLASS:
+        return logits.argmax(1)
+    return two_channel_to_classes(logits.float())
+
+
+def check_rgb(rgb: torch.Tensor, input_size: int) -> None:
+    """Raise a ValueError naming the problem for an input of the wrong shape or range."""
+    if rgb.ndim != 4 or rgb.shape[1] != 3 or tuple(rgb.shape[-2:]) != (input_size, input_size):
+        raise ValueError(f"rgb must be (B, 3, {input_size}, {input_size}) float in [0, 1], got "
+                         f"shape {tuple(rgb.shape)}; resize the image to the model's input size")
+    if not rgb.is_floating_point():
+        raise ValueError(f"rgb must be float in [0, 1], got dtype {rgb.dtype}; divide uint8 "
+                         "images by 255")
+    lo, hi = float(rgb.min()), float(rgb.max())
+    if lo < -1e-3 or hi > 1 + 1e-3:
+        raise ValueError(f"rgb values must lie in [0, 1], got [{lo:.3g}, {hi:.3g}]; divide "
+                         "uint8 images by 255")
+
+
+@torch.no_grad()
+def predict(name: str, model: nn.Module, rgb: torch.Tensor,
+            projection: torch.Tensor | None = None, bf16: bool = True
+            ) -> tuple[torch.Tensor, torch.Tensor]:
+    """Eval-mode prediction: (probs (B, 3, 128, 128) float32, classes (B, 128, 128) int64).
+    Checks the input's shape and range first."""
+    check_rgb(rgb, model.config.input_size)
+    device = next(model.parameters()).device
+    with autocast(device, bf16):
+        logits = forward_logits(name, model, rgb.to(device),
+                                None if projection is None else projection.to(device))
+    return logits_to_probs(name, logits), logits_to_classes(name, logits)

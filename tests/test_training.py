@@ -1,0 +1,169 @@
+"""Training, resuming, shipping and the table commands, end to end on the toy dataset."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from indolayout.checkpoints import CheckpointError, load_checkpoint
+from indolayout.inference import check_rgb, logits_to_classes, logits_to_probs, predict
+from indolayout.train import Trainer, get_train_config, lr_factor, train
+from indolayout.weights import load_mapper, resolve_checkpoint, ship, shipped_path
+
+
+def _cfg(root: Path, **kw):
+    return get_train_config("tiny", data_root=str(root), **kw)
+
+
+@pytest.fixture(scope="module")
+def runs(toy_layout_root, tmp_path_factory) -> Path:
+    """One tiny run per model (4 steps each)."""
+    out = tmp_path_factory.mktemp("runs")
+    for name in ("indolayout", "ans", "occant", "occant_rgbd"):
+        train(_cfg(toy_layout_root, model=name), out / name, progress=False)
+    return out
+
+
+def test_runs_write_logs_checkpoints_and_summary(runs):
+    for name in ("indolayout", "ans", "occant", "occant_rgbd"):
+        d = runs / name
+        for f in ("last.pt", "best.pt", "config.json", "summary.json", "log.csv"):
+            assert (d / f).exists(), (name, f)
+        assert any((d / "tb").iterdir())
+        rows = list(csv.DictReader((d / "log.csv").open()))
+        assert {r["kind"] for r in rows} == {"train", "val"}
+        summary = json.loads((d / "summary.json").read_text())
+        assert summary["steps"] == 4 and summary["code_version"]
+        model, blob = load_checkpoint(d / "best.pt", expect=name)
+        assert blob["meta"]["train_config"]["model"] == name
+        assert len(blob["meta"]["dataset_hash"]) == 16
+
+
+def test_interrupted_run_resumes_exactly(toy_layout_root, tmp_path):
+    cfg = _cfg(toy_layout_root, max_steps=4)
+    train(cfg, tmp_path / "full", progress=False)
+    trainer = Trainer(cfg, tmp_path / "part", progress=False)
+    step = trainer._train_step
+
+    def interrupt_after_two(batch):
+        out = step(batch)
+        if trainer.state.step == 1:  # the step being taken is the 2nd
+            trainer._on_interrupt()
+        return out
+
+    trainer._train_step = interrupt_after_two
+    with pytest.raises(KeyboardInterrupt, match="rerun the command to resume"):
+        trainer.run()
+    assert not (tmp_path / "part" / "summary.json").exists()
+    assert load_checkpoint(tmp_path / "part" / "last.pt")[1]["meta"]["state"]["step"] == 2
+    train(cfg, tmp_path / "part", progress=False)  # resumes at step 2
+    a, _ = load_checkpoint(tmp_path / "full" / "last.pt")
+    b, _ = load_checkpoint(tmp_path / "part" / "last.pt")
+    for (k, x), y in zip(a.state_dict().items(), b.state_dict().values()):
+        assert torch.allclose(x.float(), y.float(), atol=1e-6), k
+
+
+def test_resume_with_another_config_is_refused(toy_layout_root, tmp_path):
+    train(_cfg(toy_layout_root, max_steps=1), tmp_path / "r", progress=False)
+    with pytest.raises(ValueError, match="different config"):
+        train(_cfg(toy_layout_root, max_steps=2, lr=1e-2), tmp_path / "r", progress=False)
+
+
+def test_bad_configs_are_named(toy_layout_root, tmp_path):
+    with pytest.raises(ValueError, match="valid models"):
+        _cfg(toy_layout_root, model="unet")
+    with pytest.raises(ValueError, match="indolayout only"):
+        _cfg(toy_layout_root, model="ans", attention=False)
+    with pytest.raises(ValueError, match="valid presets"):
+        get_train_config("huge")
+    with pytest.raises(ValueError, match="fewer than one batch"):
+        train(_cfg(toy_layout_root, batch_size=1000), tmp_path / "x", progress=False)
+    with pytest.raises(ValueError, match="does not exist; generate it"):
+        train(_cfg(tmp_path / "empty"), tmp_path / "y", progress=False)
+
+
+def test_ablation_switches_change_the_model_and_losses(toy_layout_root, tmp_path):
+    train(_cfg(toy_layout_root, attention=False, discriminator=False, boundary=False, max_steps=2),
+          tmp_path / "base", progress=False)
+    model, blob = load_checkpoint(tmp_path / "base" / "best.pt")
+    assert model.transformer is None and blob["config"]["attention"] is False
+    rows = [r for r in csv.DictReader((tmp_path / "base" / "log.csv").open()) if r["kind"] == "train"]
+    assert all(float(r["boundary"]) == 0 and float(r["gen"]) == 0 for r in rows)
+    assert "disc" not in rows[0]
+
+
+def test_learning_rate_schedule():
+    assert lr_factor(0, 100, 10) == pytest.approx(0.1)
+    assert lr_factor(10, 100, 10) == pytest.approx(1.0)
+    assert lr_factor(100, 100, 10) == pytest.approx(0.05)
+    assert lr_factor(55, 100, 10) == pytest.approx(0.05 + 0.95 * 0.5)
+
+
+def test_ship_and_load_mapper(runs, tmp_path):
+    entry = ship(runs / "indolayout" / "best.pt", "indolayout", "cmd", {"x": 1}, folder=tmp_path)
+    assert entry["sha256"] and entry["command"] == "cmd"
+    model = load_mapper("indolayout", folder=tmp_path)
+    ref, _ = load_checkpoint(runs / "indolayout" / "best.pt")
+    x = torch.rand(1, 3, 128, 128)
+    with torch.no_grad():
+        assert torch.allclose(model(x), ref(x), atol=5e-2)
+    with pytest.raises(KeyError, match="no shipped weights named 'ans'"):
+        load_mapper("ans", folder=tmp_path)
+    path = shipped_path("indolayout", tmp_path)
+    path.write_bytes(path.read_bytes()[:-10] + b"0123456789")
+    with pytest.raises(CheckpointError, match="sha256"):
+        load_mapper("indolayout", folder=tmp_path)
+    with pytest.raises(CheckpointError, match="holds a 'ans' model"):
+        resolve_checkpoint(runs / "ans" / "best.pt", expect="indolayout")
+
+
+def test_probabilities_and_classes_agree_for_two_channel_models():
+    logits = torch.randn(2, 2, 8, 8) * 3
+    probs = logits_to_probs("ans", logits)
+    assert torch.allclose(probs.sum(1), torch.ones(2, 8, 8), atol=1e-6)
+    classes = logits_to_classes("ans", logits)
+    p = torch.sigmoid(logits)
+    expect = torch.where(p[:, 1] > 0.5, torch.where(p[:, 0] > 0.5, 1, 2), 0)
+    assert torch.equal(classes, expect)
+
+
+def test_bad_images_are_named(runs):
+    model, _ = load_checkpoint(runs / "indolayout" / "best.pt")
+    with pytest.raises(ValueError, match="divide uint8"):
+        predict("indolayout", model, torch.full((1, 3, 128, 128), 255.0))
+    with pytest.raises(ValueError, match="dtype"):
+        check_rgb(torch.zeros(1, 3, 128, 128, dtype=torch.uint8), 128)
+    with pytest.raises(ValueError, match="resize"):
+        predict("indolayout", model, torch.rand(1, 3, 64, 64))
+    model_d, _ = load_checkpoint(runs / "occant_rgbd" / "best.pt")
+    with pytest.raises(ValueError, match="depth projection"):
+        predict("occant_rgbd", model_d, torch.rand(1, 3, 128, 128))
+
+
+def test_table_commands_smoke(runs, toy_layout_root, tmp_path):
+    from experiments import layout_tables
+    from experiments.train_suite import SUITES
+
+    for run, over in SUITES["ablation"].items():  # tiny ablation runs beside the models
+        train(_cfg(toy_layout_root, max_steps=1, **over), runs / run, progress=False)
+    out = tmp_path / "tables"
+    args = ["--data", str(toy_layout_root), "--runs", str(runs), "--out", str(out),
+            "--sizes", "128", "--repeats", "2", "--num", "2"]
+    for table in ("comparison", "ablation", "amodal", "timing", "qualitative"):
+        assert layout_tables.main(["--table", table, *args]) == 0, table
+    for name in ("comparison", "ablation", "amodal", "timing"):
+        for ext in ("md", "csv", "json"):
+            assert (out / f"{name}.{ext}").exists(), (name, ext)
+    comp = json.loads((out / "comparison.json").read_text())
+    assert len(comp["rows"]) == 4 * 4 and comp["config"]["splits"][0] == "main/val"
+    assert all(0 <= r["iou_mean"] <= 1 for r in comp["rows"])
+    timing = json.loads((out / "timing.json").read_text())["rows"]
+    assert {r["model"] for r in timing} == {"indolayout", "ans", "occant", "occant_rgbd"}
+    assert (out / "qualitative.png").stat().st_size > 10_000
+    assert len(list((out / "cache").glob("*.json"))) == 4 * 4 + 4  # models x splits + ablation
+    assert layout_tables.main(["--table", "comparison", *args[:-6], "--runs",
+                               str(tmp_path / "none")]) == 2
