@@ -1,0 +1,42 @@
+"""Local policies: pose + local goal -> action.
+
+The noise-free one is OccAnt's heuristic (REFERENCE section 5): forward when the heading
+error to the local goal is within 0.9 x the turn angle, else turn toward it."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Protocol
+
+import numpy as np
+
+from pointnav_env.conventions import TURN_ANGLE_DEG, wrap_angle
+
+MOVE_FORWARD, TURN_LEFT, TURN_RIGHT = 1, 2, 3
+
+
+def heading_error(pose: np.ndarray, target_xy: np.ndarray) -> float:
+    """Signed angle (rad, CCW positive) from the heading of ``pose`` (x, y, yaw) to
+    ``target_xy``; both in the same frame."""
+    d = np.asarray(target_xy, float) - np.asarray(pose[:2], float)
+    return float(wrap_angle(math.atan2(d[1], d[0]) - float(pose[2])))
+
+
+class LocalPolicy(Protocol):
+    def act(self, pose: np.ndarray, local_goal: np.ndarray, context: dict[str, Any]) -> int:
+        """MOVE_FORWARD, TURN_LEFT or TURN_RIGHT toward ``local_goal`` (start frame, m)."""
+        ...
+
+
+class HeuristicLocalPolicy:
+    """Forward if |heading error| <= ``tolerance`` x the turn angle, else turn toward the
+    local goal."""
+
+    def __init__(self, turn_angle_deg: float = TURN_ANGLE_DEG, tolerance: float = 0.9) -> None:
+        self.max_error = tolerance * math.radians(turn_angle_deg)
+
+    def act(self, pose: np.ndarray, local_goal: np.ndarray, context: dict[str, Any]) -> int:
+        err = heading_error(pose, local_goal)
+        if abs(err) <= self.max_error:
+            return MOVE_FORWARD
+        return TURN_LEFT if err > 0 else TURN_RIGHT

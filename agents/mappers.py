@@ -1,0 +1,135 @@
+"""Mappers: observation -> egocentric local map as per-class probabilities.
+
+A mapper's ``predict(observation)`` returns (3, 128, 128) float32 probabilities over
+(unknown, occupied, free) in the local-map convention (0.025 m cells, agent at the
+bottom-centre facing up; ``pointnav_env.conventions``). It needs no env: an observation is a
+dict of plain arrays (``rgb`` (H, W, 3) uint8, ``depth`` (H, W) or (H, W, 1) float32 m,
+``local_map`` (128, 128) uint8 classes), so a mapper runs on any image too.
+
+=============== ================================== ===========================================
+name            observation keys                   what
+=============== ================================== ===========================================
+``indolayout``  rgb                                IndoLayout (shipped weights or a checkpoint)
+``ans``         rgb                                ANS RGB (predicts the visible map only)
+``occant``      rgb                                OccAnt RGB
+``occant_rgbd`` rgb, depth                         OccAnt RGBD (its projection from depth)
+``oracle``      local_map                          the env's amodal ground truth, one-hot
+``depth``       depth                              geometric depth projection, no learning
+=============== ================================== ===========================================
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Protocol
+
+import cv2
+import numpy as np
+import torch
+
+from indolayout.inference import predict, projection_from_classes
+from indolayout.weights import resolve_checkpoint
+from pointnav_env.conventions import CAMERA_HEIGHT, HFOV_DEG
+from pointnav_env.local_maps import visible_local_map
+
+
+class Mapper(Protocol):
+    name: str
+    needs: tuple[str, ...]  # observation keys (env sensors) it reads
+
+    def predict(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        """(3, 128, 128) float32 probabilities (unknown, occupied, free)."""
+        ...
+
+
+def one_hot(classes: np.ndarray) -> np.ndarray:
+    """(128, 128) classes {0, 1, 2} -> (3, 128, 128) float32 one-hot."""
+    c = np.asarray(classes)
+    if c.ndim != 2:
+        raise ValueError(f"a class map must be (H, W), got shape {c.shape}")
+    return (np.arange(3)[:, None, None] == c[None]).astype(np.float32)
+
+
+def _require(observation: dict[str, Any], key: str, mapper: str) -> np.ndarray:
+    if key not in observation:
+        raise KeyError(f"mapper {mapper!r} needs observation {key!r} (have "
+                       f"{sorted(observation)}); add it to the env's sensors")
+    return np.asarray(observation[key])
+
+
+class OracleMapper:
+    """The ground-truth amodal local map (the env's ``local_map`` sensor), one-hot."""
+
+    name, needs = "oracle", ("local_map",)
+
+    def predict(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        return one_hot(_require(observation, "local_map", self.name))
+
+
+class DepthMapper:
+    """The visible map projected from the depth image (obstacle if 0.2-1.5 m high, free
+    if lower, dilated), one-hot: what a depth camera sees, without learning."""
+
+    name, needs = "depth", ("depth",)
+
+    def __init__(self, hfov_deg: float = HFOV_DEG, camera_height: float = CAMERA_HEIGHT) -> None:
+        self.hfov_deg, self.camera_height = float(hfov_deg), float(camera_height)
+
+    def classes(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        depth = _require(observation, "depth", self.name)
+        depth = depth[..., 0] if depth.ndim == 3 else depth
+        return visible_local_map(depth, hfov_deg=self.hfov_deg, camera_height=self.camera_height)
+
+    def predict(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        return one_hot(self.classes(observation))
+
+
+class LearnedMapper:
+    """A trained layout model from a checkpoint path or a shipped name; resizes ``rgb`` to
+    the model's input (area interpolation) and runs it with bf16 autocast on CPU."""
+
+    def __init__(self, name_or_path: str | Path, expect: str | None = None,
+                 hfov_deg: float = HFOV_DEG, camera_height: float = CAMERA_HEIGHT,
+                 device: str = "cpu") -> None:
+        self.model, blob = resolve_checkpoint(name_or_path, expect=expect)
+        self.model.to(device)
+        self.name = blob["class"]
+        self.source = str(name_or_path)
+        self.size = int(self.model.config.input_size)
+        self.depth = DepthMapper(hfov_deg, camera_height) if self.name == "occant_rgbd" else None
+        self.needs = ("rgb", "depth") if self.depth else ("rgb",)
+
+    def _rgb(self, observation: dict[str, np.ndarray]) -> torch.Tensor:
+        rgb = _require(observation, "rgb", self.name)
+        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+            raise ValueError(f"rgb must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
+        if rgb.shape[:2] != (self.size, self.size):
+            rgb = cv2.resize(rgb, (self.size, self.size), interpolation=cv2.INTER_AREA)
+        return torch.from_numpy(rgb).permute(2, 0, 1)[None].float().div_(255.0)
+
+    def predict(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        proj = None
+        if self.depth is not None:
+            proj = projection_from_classes(torch.from_numpy(
+                self.depth.classes(observation).astype(np.int64))[None])
+        probs, _ = predict(self.name, self.model, self._rgb(observation), proj)
+        return probs[0].numpy()
+
+
+LEARNED = ("indolayout", "ans", "occant", "occant_rgbd")
+MAPPERS = (*LEARNED, "oracle", "depth")
+
+
+def make_mapper(name: str, checkpoint: str | Path | None = None, **kw: Any) -> Mapper:
+    """A mapper by name (see the module table), or from a checkpoint path ending in
+    ``.pt``. ``checkpoint`` overrides the shipped weights of a learned mapper."""
+    if name.endswith(".pt"):
+        return LearnedMapper(name, **kw)
+    if name == "oracle":
+        return OracleMapper()
+    if name == "depth":
+        return DepthMapper(**kw)
+    if name in LEARNED:
+        return LearnedMapper(checkpoint or name, expect=name, **kw)
+    raise ValueError(f"unknown mapper {name!r}; valid mappers: {', '.join(MAPPERS)} "
+                     "(or a checkpoint path ending in .pt)")

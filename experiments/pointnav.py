@@ -1,0 +1,189 @@
+"""PointNav with the OccAnt-style agent and a swappable mapper (the thesis' Table 6.3).
+
+    python -m experiments.pointnav --mapper indolayout
+    python -m experiments.pointnav --mapper all --episodes-per-difficulty 30 --workers 2
+    python -m experiments.pointnav --mapper oracle --mapper depth --video 3
+
+Episodes: ``--episodes-per-difficulty`` each of easy / medium / hard on the ``--split``
+houses (generated with Habitat's rules, seeded, saved as ``episodes.json.gz``; the same
+episodes for every agent). The shortest-path follower is the top row (``--no-follower`` drops
+it). Per agent and difficulty: success, SPL, SoftSPL and time (steps); written as markdown,
+CSV and JSON with the resolved config, and every episode as a line of
+``episodes_<agent>.jsonl``. Rerunning the same command skips the episodes already recorded
+(``--fresh`` starts over). One failing episode is recorded as failed with its reason.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections import defaultdict
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from agents.mappers import MAPPERS, make_mapper
+from experiments.pointnav_runner import FOLLOWER, RunSpec, run_tasks, sensors_for
+from experiments.report import write_table
+from pointnav_env.episodes import generate_split_episodes, load_episodes, save_episodes
+from pointnav_env.provenance import write_json
+
+DIFFICULTIES = ("easy", "medium", "hard")
+LABELS = {FOLLOWER: "shortest-path follower", "oracle": "oracle map", "depth": "depth projection",
+          "ans": "ANS RGB", "occant": "OccAnt RGB", "indolayout": "IndoLayout",
+          "occant_rgbd": "OccAnt RGBD (uses depth)"}
+
+
+@dataclass
+class PointNavConfig:
+    mappers: list[str] = field(default_factory=lambda: ["indolayout"])
+    split: str = "val"
+    num_scenes: int = 10
+    episodes_per_difficulty: int = 4
+    seed: int = 0
+    workers: int = 1
+    max_steps: int = 500
+    video: int = 0
+    follower: bool = True
+    image_size: int = 128
+    checkpoints: dict[str, str] = field(default_factory=dict)
+    out: str = ""
+    fresh: bool = False
+
+
+def parse(argv: list[str] | None) -> PointNavConfig:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--mapper", action="append", default=None,
+                   help=f"repeatable; {', '.join(MAPPERS)}, all, or a checkpoint .pt")
+    p.add_argument("--split", default="val")
+    p.add_argument("--num-scenes", type=int, default=10, help="houses of the split to use")
+    p.add_argument("--episodes-per-difficulty", type=int, default=4)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=1, help="episodes in parallel processes")
+    p.add_argument("--max-steps", type=int, default=500)
+    p.add_argument("--video", type=int, default=0, metavar="N", help="GIFs of N episodes per agent")
+    p.add_argument("--no-follower", action="store_true")
+    p.add_argument("--checkpoint", action="append", default=[], metavar="NAME=PATH")
+    p.add_argument("--out", default=None, help="default results/pointnav/<mappers>")
+    p.add_argument("--fresh", action="store_true", help="ignore episodes recorded earlier")
+    a = p.parse_args(argv)
+    mappers = a.mapper or ["indolayout"]
+    if "all" in mappers:
+        mappers = ["oracle", "depth", "ans", "occant", "indolayout", "occant_rgbd"]
+    cfg = PointNavConfig(mappers=mappers, split=a.split, num_scenes=a.num_scenes,
+                         episodes_per_difficulty=a.episodes_per_difficulty, seed=a.seed,
+                         workers=a.workers, max_steps=a.max_steps, video=a.video,
+                         follower=not a.no_follower,
+                         checkpoints=dict(kv.split("=", 1) for kv in a.checkpoint))
+    cfg.out = a.out or f"results/pointnav/{'+'.join(Path(m).stem for m in mappers)}"
+    cfg.fresh = a.fresh
+    return cfg
+
+
+def episodes_for(cfg: PointNavConfig) -> list:
+    """The run's episodes (generated once, then read back from ``episodes.json.gz``)."""
+    path = Path(cfg.out) / "episodes.json.gz"
+    if path.exists():
+        eps = load_episodes(path)
+        if len(eps) == 3 * cfg.episodes_per_difficulty:
+            return eps
+    eps = generate_split_episodes(cfg.split, cfg.episodes_per_difficulty,
+                                  num_scenes=cfg.num_scenes, seed=cfg.seed)
+    if not eps:
+        raise ValueError(f"split {cfg.split!r} gave no episodes")
+    save_episodes(path, eps, metadata={"split": cfg.split, "seed": cfg.seed})
+    return eps
+
+
+def read_records(path: Path) -> list[dict[str, Any]]:
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def _median(values: list) -> float:
+    v = [x for x in values if x is not None and x == x]
+    return float(np.median(v)) if v else float("nan")
+
+
+def summarize(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Rows (difficulty, agent) with success, SPL, SoftSPL, time and counts."""
+    groups: dict[tuple[str, str], list] = defaultdict(list)
+    for r in records:
+        groups[(r["difficulty"], r["agent"])].append(r)
+        groups[("overall", r["agent"])].append(r)
+    rows = []
+    agents = list(dict.fromkeys(r["agent"] for r in records))
+    for diff in (*DIFFICULTIES, "overall"):
+        for agent in agents:
+            g = groups.get((diff, agent), [])
+            if not g:
+                continue
+            ok = [r for r in g if r.get("error") is None]
+            rows.append({"difficulty": diff, "agent": LABELS.get(agent, agent), "key": agent,
+                         "success": float(np.mean([r["success"] for r in g])),
+                         "spl": float(np.mean([r["spl"] for r in g])),
+                         "soft_spl": float(np.mean([r["soft_spl"] for r in g])),
+                         "time": float(np.mean([r["steps"] for r in ok])) if ok else float("nan"),
+                         "episodes": len(g), "errors": len(g) - len(ok),
+                         "agent_ms": _median([r.get("agent_ms_median") for r in ok]),
+                         "mapper_ms": _median([r.get("mapper_ms_median") for r in ok])})
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+    cfg = parse(argv)
+    out = Path(cfg.out)
+    try:
+        for m in cfg.mappers:  # fail fast on a bad name or checkpoint
+            make_mapper(m, checkpoint=cfg.checkpoints.get(m))
+        episodes = episodes_for(cfg)
+    except (ValueError, KeyError, FileNotFoundError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    agents = ([FOLLOWER] if cfg.follower else []) + cfg.mappers
+    env_kwargs = {"split": cfg.split, "episodes": episodes, "image_size": cfg.image_size,
+                  "sensors": sensors_for(agents)}
+    spec = RunSpec(env_kwargs, cfg.checkpoints, cfg.seed, cfg.max_steps,
+                   str(out / "videos") if cfg.video else None)
+    records = {a: [] if cfg.fresh else read_records(out / f"episodes_{a}.jsonl")
+               for a in agents}
+    if cfg.fresh:
+        for a in agents:
+            (out / f"episodes_{a}.jsonl").unlink(missing_ok=True)
+    done = {(r["agent"], r["episode_id"]) for rs in records.values() for r in rs}
+    tasks = [(a, e.to_dict(), i < cfg.video) for a in agents for i, e in enumerate(episodes)
+             if (a, e.episode_id) not in done]
+    write_json(out / "config.json", asdict(cfg))
+    bar = tqdm(total=len(tasks), desc="episodes", dynamic_ncols=True)
+    for rec in run_tasks(tasks, spec, cfg.workers):
+        records[rec["agent"]].append(rec)
+        with (out / f"episodes_{rec['agent']}.jsonl").open("a") as f:
+            f.write(json.dumps(rec, default=float) + "\n")
+        succ = {a: np.mean([r["success"] for r in rs]) for a, rs in records.items() if rs}
+        bar.set_postfix({a[:10]: f"{s:.2f}" for a, s in succ.items()})
+        bar.update(1)
+    bar.close()
+    rows = summarize([r for a in agents for r in records[a]])
+    write_table(out, "pointnav", rows,
+                ["difficulty", "agent", "success", "spl", "soft_spl", "time", "episodes", "errors"],
+                asdict(cfg), "PointNav by difficulty (Table 6.3)",
+                ["difficulty", "agent", "success", "SPL", "SoftSPL", "time (steps)", "episodes",
+                 "errors"],
+                notes=f"{cfg.episodes_per_difficulty} episodes per difficulty on {cfg.num_scenes} "
+                      f"'{cfg.split}' houses, seed {cfg.seed}; max {cfg.max_steps} steps. Agent "
+                      "work per step (mapper excluded), median ms: " + ", ".join(
+                          f"{r['key']} {r['agent_ms']:.1f}" for r in rows
+                          if r["difficulty"] == "overall" and r["key"] != FOLLOWER) + ".")
+    print((out / "pointnav.md").read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,184 @@
+"""Running PointNav episodes for :mod:`experiments.pointnav`: one episode with any agent,
+per-episode records, and a pool of worker processes that each keep their env and mappers."""
+
+from __future__ import annotations
+
+import functools
+import math
+import multiprocessing as mp
+import os
+import time
+import traceback
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.mappers import Mapper, make_mapper
+from agents.navigator import Navigator
+from pointnav_env.episodes import PointNavEpisode
+
+FOLLOWER = "follower"
+BASE_SENSORS = ("pointgoal_with_gps_compass", "pose")
+
+
+class TimedMapper:
+    """A mapper proxy that records how long each ``predict`` takes (s)."""
+
+    def __init__(self, mapper: Mapper) -> None:
+        self.mapper, self.name, self.needs = mapper, mapper.name, mapper.needs
+        self.seconds: list[float] = []
+
+    def predict(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        t0 = time.perf_counter()
+        out = self.mapper.predict(observation)
+        self.seconds.append(time.perf_counter() - t0)
+        return out
+
+
+class FollowerAgent:
+    """The shortest-path follower (ground truth) behind the agent interface."""
+
+    name = FOLLOWER
+
+    def __init__(self, env) -> None:
+        from pointnav_env.follower import ShortestPathFollower  # noqa: PLC0415
+
+        self.follower = ShortestPathFollower(env)
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, observation: dict[str, np.ndarray]) -> int:
+        return self.follower.act()
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """What every worker needs to build its env and agents."""
+
+    env_kwargs: dict[str, Any]
+    checkpoints: dict[str, str]
+    seed: int
+    max_steps: int
+    video_dir: str | None = None
+
+
+def sensors_for(mappers: list[str]) -> list[str]:
+    """The env sensors the agents of a run need."""
+    need = set(BASE_SENSORS)
+    for m in mappers:
+        if m == FOLLOWER:
+            continue
+        need |= {"oracle": {"local_map"}, "depth": {"depth"}, "occant_rgbd": {"rgb", "depth"}
+                 }.get(m, {"rgb"})
+    need |= {"rgb"}  # videos and the render
+    return sorted(need)
+
+
+def run_episode(env, agent, episode: PointNavEpisode, max_steps: int,
+                recorder: Any | None = None) -> dict[str, Any]:
+    """Play one episode; returns its record (measures of the last step, steps, timings)."""
+    obs, info = env.reset(options={"episode": episode})
+    agent.reset()
+    steps, agent_s = 0, []
+    mapper = getattr(agent, "mapper", None)
+    done = False
+    while not done and steps < max_steps:
+        n_map = len(mapper.seconds) if isinstance(mapper, TimedMapper) else 0
+        t0 = time.perf_counter()
+        action = agent.act(obs)
+        dt = time.perf_counter() - t0
+        if isinstance(mapper, TimedMapper) and len(mapper.seconds) > n_map:
+            dt -= mapper.seconds[-1]
+        agent_s.append(dt)
+        if recorder is not None:
+            recorder.add(obs, agent, env)
+        obs, _, done, _, info = env.step(action)
+        steps += 1
+    rec = {k: info[k] for k in ("success", "spl", "soft_spl", "distance_to_goal", "path_length",
+                                "collisions") if k in info}
+    rec.update(steps=steps, stopped=bool(done),
+               agent_ms_median=1000 * float(np.median(agent_s)) if agent_s else math.nan)
+    if isinstance(mapper, TimedMapper) and mapper.seconds:
+        rec["mapper_ms_median"] = 1000 * float(np.median(mapper.seconds[-steps:]))
+    return rec
+
+
+# --- worker processes -------------------------------------------------------------------------
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(spec: RunSpec, threads: int) -> None:
+    os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+    import torch  # noqa: PLC0415
+
+    torch.set_num_threads(threads)
+    _WORKER.clear()
+    _WORKER.update(spec=spec, env=None, agents={})
+
+
+def _env():
+    if _WORKER["env"] is None:
+        import gymnasium as gym  # noqa: PLC0415
+
+        import pointnav_env  # noqa: F401, PLC0415 - registers the env
+
+        _WORKER["env"] = gym.make("IndoPointNav-v0", **_WORKER["spec"].env_kwargs,
+                                  max_episode_steps=_WORKER["spec"].max_steps)
+    return _WORKER["env"]
+
+
+def _agent(name: str):
+    agents = _WORKER["agents"]
+    if name not in agents:
+        spec = _WORKER["spec"]
+        if name == FOLLOWER:
+            agents[name] = FollowerAgent(_env())
+        else:
+            mapper = TimedMapper(make_mapper(name, checkpoint=spec.checkpoints.get(name)))
+            agents[name] = Navigator(mapper, seed=spec.seed)
+    return agents[name]
+
+
+def play(task: tuple[str, dict[str, Any], bool]) -> dict[str, Any]:
+    """Worker entry: (agent name, episode dict, record video?) -> record. An exception is
+    recorded as a failed episode with its reason."""
+    name, ep_dict, video = task
+    episode = PointNavEpisode.from_dict(ep_dict)
+    base = {"agent": name, "episode_id": episode.episode_id, "scene_id": episode.scene_id,
+            "difficulty": episode.difficulty, "geodesic_distance": episode.geodesic_distance}
+    t0 = time.perf_counter()
+    try:
+        env, agent = _env(), _agent(name)
+        recorder = None
+        if video and _WORKER["spec"].video_dir:
+            from experiments.pointnav_video import EpisodeRecorder  # noqa: PLC0415
+
+            recorder = EpisodeRecorder(episode)
+        rec = run_episode(env, agent, episode, _WORKER["spec"].max_steps, recorder)
+        if recorder is not None:
+            rec["video"] = str(recorder.save(Path(_WORKER["spec"].video_dir)
+                                             / f"{name}_{episode.episode_id}.gif"))
+        rec["error"] = None
+    except Exception as e:  # noqa: BLE001 - one failing episode must not stop the run
+        rec = {"success": 0.0, "spl": 0.0, "soft_spl": 0.0, "steps": 0,
+               "error": f"{type(e).__name__}: {e}", "traceback": traceback.format_exc(limit=4)}
+    rec["wall_seconds"] = time.perf_counter() - t0
+    return {**base, **rec}
+
+
+def run_tasks(tasks: list[tuple[str, dict[str, Any], bool]], spec: RunSpec, workers: int
+              ) -> Iterator[dict[str, Any]]:
+    """Records of ``tasks`` as they finish (in-process when ``workers <= 1``)."""
+    threads = max(1, (os.cpu_count() or 1) // max(workers, 1))
+    if workers <= 1:
+        _init_worker(spec, threads)
+        for t in tasks:
+            yield play(t)
+        return
+    ctx = mp.get_context("spawn")  # GL contexts do not survive fork
+    with ctx.Pool(workers, initializer=_init_worker, initargs=(spec, threads)) as pool:
+        yield from pool.imap_unordered(functools.partial(play), tasks)

@@ -1,0 +1,156 @@
+"""The OccAnt-style navigator and its mappers: episodes solved with the oracle map, the
+collision patch, recovery, mapper table and bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+import pointnav_env  # noqa: F401  (registers the env)
+from agents.global_map import global_grid
+from agents.mappers import DepthMapper, LearnedMapper, OracleMapper, make_mapper, one_hot
+from agents.navigator import Navigator, NavigatorConfig, goal_from_observation, mark_collision_patch
+from indolayout.checkpoints import save_checkpoint
+from indolayout.models import build_model
+from pointnav_env.conventions import difficulty_of
+from pointnav_env.env import IndoPointNavEnv
+from pointnav_env.episodes import PointNavEpisode
+from pointnav_env.measures import STOP
+
+SENSORS = ("rgb", "depth", "local_map", "pointgoal_with_gps_compass", "pose")
+
+
+@pytest.fixture(scope="module")
+def walled_room(tmp_path_factory):
+    """A 10 m x 10 m room (walls all round) split by a wall from (6, 0) to (6, 7)."""
+    parts = [trimesh.creation.box(extents=[10, 10, 0.1])]
+    parts[0].apply_translation([5, 5, -0.05])
+    for ext, at in (([0.2, 7.0, 2.5], [6, 3.5, 1.25]), ([10, 0.2, 2.5], [5, -0.1, 1.25]),
+                    ([10, 0.2, 2.5], [5, 10.1, 1.25]), ([0.2, 10, 2.5], [-0.1, 5, 1.25]),
+                    ([0.2, 10, 2.5], [10.1, 5, 1.25])):
+        b = trimesh.creation.box(extents=ext)
+        b.apply_translation(at)
+        parts.append(b)
+    path = tmp_path_factory.mktemp("scenes") / "walled_room.glb"
+    trimesh.Scene(parts).export(path)
+    env = IndoPointNavEnv(scenes=[str(path)], sensors=SENSORS)
+    yield env
+    env.close()
+
+
+def _episode(env, start, yaw, goal):
+    sid = env._source.scene_ids[0]
+    g = env.sim.load_scene(sid).navmap.geodesic_distance(start, goal)
+    return PointNavEpisode("t", sid, (*start, 0.0), yaw, (*goal, 0.0), g, difficulty_of(g))
+
+
+def _play(env, nav, episode, max_steps=500):
+    obs, info = env.reset(options={"episode": episode})
+    nav.reset()
+    for _ in range(max_steps):
+        action = nav.act(obs)
+        obs, _, done, _, info = env.step(action)
+        if done:
+            break
+    return info, action
+
+
+def test_oracle_navigator_solves_an_open_room_episode(walled_room):
+    ep = _episode(walled_room, (2.0, 2.0), 0.3, (4.0, 5.5))
+    info, last = _play(walled_room, Navigator(OracleMapper()), ep)
+    assert last == STOP and info["success"] == 1.0
+    assert info["spl"] > 0.7
+
+
+def test_oracle_navigator_makes_the_detour(walled_room):
+    ep = _episode(walled_room, (4.0, 2.0), 0.0, (8.0, 2.0))  # wall in between, gap at y > 7
+    assert ep.geodesic_distance > 1.8 * ep.euclidean_distance
+    nav = Navigator(OracleMapper())
+    info, last = _play(walled_room, nav, ep)
+    assert info["success"] == 1.0
+    ys = nav.grid.cell_to_world(np.argwhere(nav.state.visited))[:, 1]
+    assert ys.max() > 7.0 - 2.0  # went round the wall's end (start frame: start at y = 2)
+
+
+def test_collision_patch_widens_and_resets():
+    nav = Navigator(OracleMapper())
+    cfg = nav.config
+    st = nav.state
+    st.pose, st.last_action = np.array([0.0, 0.0, 0.0]), 1
+    widths = []
+    for _ in range(6):  # forward steps that do not move: consecutive collisions
+        st.collisions[:] = False
+        nav._check_collision(np.array([0.0, 0.0, 0.0]))
+        st.last_action = 1
+        widths.append(int(st.collisions.sum()) // cfg.collision_length)
+    assert widths == [1, 3, 5, 7, 9, 9]
+    nav._check_collision(np.array([0.25, 0.0, 0.0]))  # a full step: reset
+    assert st.collision_width == 0
+
+
+def test_collision_patch_lies_just_ahead():
+    grid = global_grid(NavigatorConfig().map)
+    mask = np.zeros(grid.shape, bool)
+    mark_collision_patch(mask, grid, np.array([1.0, 2.0, math.pi / 2]), 3, 2, 0.1)
+    pts = grid.cell_to_world(np.argwhere(mask))
+    assert len(pts) == 6
+    assert np.all(pts[:, 1] > 2.1) and np.all(pts[:, 1] < 2.25)      # ahead = +y
+    assert np.all(np.abs(pts[:, 0] - 1.0) <= 0.076)                   # centred, 3 wide
+
+
+def test_goal_from_observation():
+    g = goal_from_observation(np.array([1.0, 1.0, math.pi / 2]), np.array([2.0, math.pi / 2]))
+    assert np.allclose(g, [-1.0, 1.0])
+
+
+def test_mapper_table_and_bad_names(tmp_path):
+    with pytest.raises(ValueError, match="valid mappers: indolayout, ans, occant"):
+        make_mapper("lidar")
+    assert make_mapper("oracle").needs == ("local_map",)
+    with pytest.raises(KeyError, match="add it to the env's sensors"):
+        OracleMapper().predict({"rgb": np.zeros((8, 8, 3), np.uint8)})
+    with pytest.raises(FileNotFoundError):
+        make_mapper("indolayout", checkpoint=tmp_path / "missing.pt")
+
+
+def test_oracle_is_one_hot():
+    classes = np.random.default_rng(0).integers(0, 3, (128, 128))
+    p = OracleMapper().predict({"local_map": classes.astype(np.uint8)})
+    assert p.shape == (3, 128, 128) and np.array_equal(p.argmax(0), classes)
+    assert np.array_equal(one_hot(classes).sum(0), np.ones((128, 128)))
+
+
+def test_depth_mapper_sees_a_wall_ahead():
+    """A fronto-parallel wall 2 m ahead (z-depth 2 everywhere above the horizon, floor
+    below): occupied cells 2 m ahead, free floor before them from 1.25 m on (the 45 deg
+    lower edge of the view meets the floor at the camera height)."""
+    h = w = 128
+    f = (w / 2) / math.tan(math.radians(45))
+    v = np.arange(h)[:, None] + 0.5 - h / 2
+    floor_depth = np.where(v > 0, 1.25 * f / np.maximum(v, 1e-6), np.inf)
+    depth = np.minimum(floor_depth, 2.0).repeat(w, 1).astype(np.float32)
+    p = DepthMapper().predict({"depth": depth[..., None]})
+    classes = p.argmax(0)
+    row_2m = 128 - int(2.0 / 0.025)
+    assert (classes[row_2m - 1: row_2m + 1, 60:68] == 1).all()
+    assert (classes[58:70, 62:66] == 2).all()    # floor 1.4-1.7 m ahead
+    assert (classes[100:120, 62:66] == 0).all()  # nearer than 1.25 m: below the view
+
+
+def test_learned_mapper_runs_on_a_plain_image(tmp_path):
+    torch.manual_seed(0)
+    for name in ("indolayout", "occant_rgbd"):
+        path = save_checkpoint(tmp_path / f"{name}.pt", name, build_model(name))
+        m = make_mapper(str(path))
+        assert isinstance(m, LearnedMapper) and m.name == name
+        obs = {"rgb": np.random.default_rng(0).integers(0, 255, (96, 96, 3), dtype=np.uint8),
+               "depth": np.full((96, 96), 2.0, np.float32)}
+        p = m.predict(obs)
+        assert p.shape == (3, 128, 128) and p.dtype == np.float32
+        assert np.allclose(p.sum(0), 1.0, atol=1e-3)
+    with pytest.raises(ValueError, match="uint8"):
+        m.predict({"rgb": np.zeros((96, 96, 3), np.float32), "depth": obs["depth"]})

@@ -1,0 +1,54 @@
+"""`python -m experiments.pointnav`: a smoke run, resuming, bad input, the summary table."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from experiments import pointnav
+from experiments.pointnav import summarize
+
+
+def test_smoke_one_episode_per_difficulty_then_resume(tmp_path):
+    out = tmp_path / "pn"
+    args = ["--mapper", "oracle", "--episodes-per-difficulty", "1", "--num-scenes", "2",
+            "--max-steps", "120", "--out", str(out), "--video", "1"]
+    assert pointnav.main(args) == 0
+    for f in ("pointnav.md", "pointnav.csv", "pointnav.json", "config.json", "episodes.json.gz",
+              "episodes_oracle.jsonl", "episodes_follower.jsonl"):
+        assert (out / f).exists(), f
+    recs = [json.loads(x) for x in (out / "episodes_oracle.jsonl").read_text().splitlines()]
+    assert sorted(r["difficulty"] for r in recs) == ["easy", "hard", "medium"]
+    assert all(r["error"] is None and r["steps"] <= 120 for r in recs)
+    follower = [json.loads(x) for x in (out / "episodes_follower.jsonl").read_text().splitlines()]
+    assert all(r["success"] == 1.0 for r in follower if r["difficulty"] != "hard")
+    assert len(list((out / "videos").glob("*.gif"))) == 2  # 1 episode x (follower, oracle)
+    rows = json.loads((out / "pointnav.json").read_text())["rows"]
+    assert {r["difficulty"] for r in rows} == {"easy", "medium", "hard", "overall"}
+    # rerunning skips what is recorded: nothing is appended
+    assert pointnav.main(args) == 0
+    assert len((out / "episodes_oracle.jsonl").read_text().splitlines()) == 3
+
+
+def test_unknown_mapper_is_an_error(tmp_path, capsys):
+    assert pointnav.main(["--mapper", "sonar", "--out", str(tmp_path)]) == 2
+    assert "valid mappers" in capsys.readouterr().err
+
+
+def test_summary_matches_hand_computation():
+    recs = [
+        {"agent": "oracle", "difficulty": "easy", "success": 1.0, "spl": 0.8, "soft_spl": 0.7,
+         "steps": 40, "error": None, "agent_ms_median": 2.0},
+        {"agent": "oracle", "difficulty": "easy", "success": 0.0, "spl": 0.0, "soft_spl": 0.2,
+         "steps": 500, "error": None, "agent_ms_median": 4.0},
+        {"agent": "oracle", "difficulty": "hard", "success": 0.0, "spl": 0.0, "soft_spl": 0.0,
+         "steps": 0, "error": "ValueError: unreachable"},
+    ]
+    rows = {(r["difficulty"], r["key"]): r for r in summarize(recs)}
+    easy, overall = rows[("easy", "oracle")], rows[("overall", "oracle")]
+    assert easy["success"] == pytest.approx(0.5) and easy["spl"] == pytest.approx(0.4)
+    assert easy["time"] == pytest.approx(270) and easy["episodes"] == 2
+    assert overall["success"] == pytest.approx(1 / 3) and overall["errors"] == 1
+    assert overall["time"] == pytest.approx(270)  # failed-with-error episodes have no time
+    assert ("medium", "oracle") not in rows
