@@ -13,8 +13,9 @@ local goal is a free explored cell within 0.5 m, at random among the 10 closest 
 (here: among those the planning map lets it reach; when there is none, the collision marks
 are cleared once, since the agent has boxed itself in).
 
-Observations read: ``pose`` (x, y, yaw in the start frame), ``pointgoal_with_gps_compass``
-(rho, phi) and whatever the mapper needs.
+Observations read: ``pose`` (x, y, yaw in the start frame; noisy odometry in the noisy
+setting), ``pointgoal_with_gps_compass`` (rho, phi; read at the first step only, so the goal
+is then tracked with the pose, as with a point goal given once) and whatever the mapper needs.
 """
 
 from __future__ import annotations
@@ -98,7 +99,8 @@ class Navigator:
         pose = np.asarray(observation["pose"], np.float64)
         self._check_collision(pose)
         st.pose = pose
-        st.goal_xy = goal_from_observation(pose, observation["pointgoal_with_gps_compass"])
+        if st.goal_xy is None:  # the point goal is read once; then odometry tracks it
+            st.goal_xy = goal_from_observation(pose, observation["pointgoal_with_gps_compass"])
         self._update_map(observation)
         st.step += 1
         action = self._choose(pose)
@@ -119,7 +121,7 @@ class Navigator:
         return self.local_policy.act(pose, st.local_goal, self._policy_context())
 
     def _policy_context(self) -> dict:
-        return {"state": self.state, "grid": self.grid}
+        return {"state": self.state, "grid": self.grid, "planner": self.planner}
 
     # --- map ----------------------------------------------------------------------------
     def _update_map(self, observation: dict[str, np.ndarray]) -> None:

@@ -118,3 +118,17 @@ class Planner:
             if path is not None:
                 return pts[k], path + off
         return None
+
+    def blocked_around(self, state: Any, xy: np.ndarray, half: int
+                       ) -> tuple[np.ndarray, GridSpec]:
+        """(blocked bool (2 half + 1, 2 half + 1), its GridSpec): the complement of the
+        planning map (without a goal square) in a window centred on the agent's cell."""
+        here = self.cell(xy)
+        lo = np.maximum(here - half, 0)
+        hi = np.minimum(here + half + 1, np.array(self.grid.shape))
+        window = (int(lo[0]), int(hi[0]), int(lo[1]), int(hi[1]))
+        trav = self.traversable(state, window, None)
+        res = self.grid.resolution
+        sub = GridSpec(x_min=self.grid.x_min + lo[1] * res, y_max=self.grid.y_max - lo[0] * res,
+                       resolution=res, shape=trav.shape)
+        return ~trav, sub

@@ -28,13 +28,13 @@ import numpy as np
 from tqdm import tqdm
 
 from agents.mappers import MAPPERS, make_mapper
-from experiments.pointnav_runner import FOLLOWER, RunSpec, run_tasks, sensors_for
+from experiments.pointnav_runner import FOLLOWER, PPO_AGENT, RunSpec, run_tasks, sensors_for
 from experiments.report import write_table
 from pointnav_env.episodes import generate_split_episodes, load_episodes, save_episodes
 from pointnav_env.provenance import write_json
 
 DIFFICULTIES = ("easy", "medium", "hard")
-LABELS = {FOLLOWER: "shortest-path follower", "oracle": "oracle map", "depth": "depth projection",
+LABELS = {FOLLOWER: "shortest-path follower", PPO_AGENT: "end-to-end PPO (RGB)", "oracle": "oracle map", "depth": "depth projection",
           "ans": "ANS RGB", "occant": "OccAnt RGB", "indolayout": "IndoLayout",
           "occant_rgbd": "OccAnt RGBD (uses depth)"}
 
@@ -50,6 +50,9 @@ class PointNavConfig:
     max_steps: int = 500
     video: int = 0
     follower: bool = True
+    local_policies: list[str] = field(default_factory=lambda: ["heuristic"])
+    noise: float = 0.0
+    ppo: bool = False
     image_size: int = 128
     checkpoints: dict[str, str] = field(default_factory=dict)
     out: str = ""
@@ -68,21 +71,44 @@ def parse(argv: list[str] | None) -> PointNavConfig:
     p.add_argument("--max-steps", type=int, default=500)
     p.add_argument("--video", type=int, default=0, metavar="N", help="GIFs of N episodes per agent")
     p.add_argument("--no-follower", action="store_true")
+    p.add_argument("--local-policy", action="append", default=None,
+                   help="heuristic (default) | learned; repeat for both side by side")
+    p.add_argument("--noise", type=float, default=0.0,
+                   help="LoCoBot actuation + odometry noise multiplier (0 = noise-free)")
+    p.add_argument("--agent", action="append", default=[],
+                   help="extra agents: ppo (the end-to-end PPO baseline; --checkpoint ppo=PATH)")
     p.add_argument("--checkpoint", action="append", default=[], metavar="NAME=PATH")
     p.add_argument("--out", default=None, help="default results/pointnav/<mappers>")
     p.add_argument("--fresh", action="store_true", help="ignore episodes recorded earlier")
     a = p.parse_args(argv)
-    mappers = a.mapper or ["indolayout"]
+    mappers = a.mapper if a.mapper is not None else ([] if a.agent else ["indolayout"])
     if "all" in mappers:
         mappers = ["oracle", "depth", "ans", "occant", "indolayout", "occant_rgbd"]
     cfg = PointNavConfig(mappers=mappers, split=a.split, num_scenes=a.num_scenes,
                          episodes_per_difficulty=a.episodes_per_difficulty, seed=a.seed,
                          workers=a.workers, max_steps=a.max_steps, video=a.video,
-                         follower=not a.no_follower,
+                         follower=not a.no_follower, noise=a.noise,
+                         local_policies=a.local_policy or ["heuristic"], ppo=PPO_AGENT in a.agent,
                          checkpoints=dict(kv.split("=", 1) for kv in a.checkpoint))
-    cfg.out = a.out or f"results/pointnav/{'+'.join(Path(m).stem for m in mappers)}"
+    for extra in a.agent:
+        if extra != PPO_AGENT:
+            p.error(f"unknown --agent {extra!r}; valid: {PPO_AGENT}")
+    tag = "+".join([Path(m).stem for m in mappers] + ([PPO_AGENT] if cfg.ppo else []))
+    if cfg.noise:
+        tag += f"_noise{cfg.noise:g}"
+    cfg.out = a.out or f"results/pointnav/{tag}"
     cfg.fresh = a.fresh
     return cfg
+
+
+def agent_names(cfg: PointNavConfig) -> list[str]:
+    """Run names: the follower, the PPO baseline, then each mapper with each local policy
+    (``<mapper>`` for the heuristic, ``<mapper>@learned``)."""
+    names = ([FOLLOWER] if cfg.follower else []) + ([PPO_AGENT] if cfg.ppo else [])
+    for m in cfg.mappers:
+        for pol in cfg.local_policies:
+            names.append(m if pol == "heuristic" else f"{m}@{pol}")
+    return names
 
 
 def episodes_for(cfg: PointNavConfig) -> list:
@@ -106,6 +132,11 @@ def read_records(path: Path) -> list[dict[str, Any]]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
+def label(agent: str) -> str:
+    mapper, _, policy = agent.partition("@")
+    return LABELS.get(mapper, mapper) + (f" + {policy} local policy" if policy else "")
+
+
 def _median(values: list) -> float:
     v = [x for x in values if x is not None and x == x]
     return float(np.median(v)) if v else float("nan")
@@ -125,7 +156,7 @@ def summarize(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
             if not g:
                 continue
             ok = [r for r in g if r.get("error") is None]
-            rows.append({"difficulty": diff, "agent": LABELS.get(agent, agent), "key": agent,
+            rows.append({"difficulty": diff, "agent": label(agent), "key": agent,
                          "success": float(np.mean([r["success"] for r in g])),
                          "spl": float(np.mean([r["spl"] for r in g])),
                          "soft_spl": float(np.mean([r["soft_spl"] for r in g])),
@@ -143,13 +174,17 @@ def main(argv: list[str] | None = None) -> int:
     try:
         for m in cfg.mappers:  # fail fast on a bad name or checkpoint
             make_mapper(m, checkpoint=cfg.checkpoints.get(m))
+        for pol in cfg.local_policies:
+            if pol not in ("heuristic", "learned"):
+                raise ValueError(f"unknown local policy {pol!r}; valid: heuristic, learned")
         episodes = episodes_for(cfg)
     except (ValueError, KeyError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    agents = ([FOLLOWER] if cfg.follower else []) + cfg.mappers
+    agents = agent_names(cfg)
     env_kwargs = {"split": cfg.split, "episodes": episodes, "image_size": cfg.image_size,
-                  "sensors": sensors_for(agents)}
+                  "sensors": sensors_for(agents), "actuation_noise": cfg.noise,
+                  "odometry_noise": cfg.noise}
     spec = RunSpec(env_kwargs, cfg.checkpoints, cfg.seed, cfg.max_steps,
                    str(out / "videos") if cfg.video else None)
     records = {a: [] if cfg.fresh else read_records(out / f"episodes_{a}.jsonl")
@@ -177,7 +212,8 @@ def main(argv: list[str] | None = None) -> int:
                 ["difficulty", "agent", "success", "SPL", "SoftSPL", "time (steps)", "episodes",
                  "errors"],
                 notes=f"{cfg.episodes_per_difficulty} episodes per difficulty on {cfg.num_scenes} "
-                      f"'{cfg.split}' houses, seed {cfg.seed}; max {cfg.max_steps} steps. Agent "
+                      f"'{cfg.split}' houses, seed {cfg.seed}; max {cfg.max_steps} steps; noise "
+                      f"multiplier {cfg.noise:g}. Agent "
                       "work per step (mapper excluded), median ms: " + ", ".join(
                           f"{r['key']} {r['agent_ms']:.1f}" for r in rows
                           if r["difficulty"] == "overall" and r["key"] != FOLLOWER) + ".")

@@ -21,6 +21,7 @@ from agents.navigator import Navigator
 from pointnav_env.episodes import PointNavEpisode
 
 FOLLOWER = "follower"
+PPO_AGENT = "ppo"
 BASE_SENSORS = ("pointgoal_with_gps_compass", "pose")
 
 
@@ -70,7 +71,8 @@ def sensors_for(mappers: list[str]) -> list[str]:
     """The env sensors the agents of a run need."""
     need = set(BASE_SENSORS)
     for m in mappers:
-        if m == FOLLOWER:
+        m = m.partition("@")[0]
+        if m in (FOLLOWER, PPO_AGENT):
             continue
         need |= {"oracle": {"local_map"}, "depth": {"depth"}, "occant_rgbd": {"rgb", "depth"}
                  }.get(m, {"rgb"})
@@ -131,15 +133,31 @@ def _env():
     return _WORKER["env"]
 
 
+def build_agent(name: str, spec: RunSpec, env=None):
+    """An agent by run name: ``follower``, ``ppo`` (the end-to-end baseline), or
+    ``<mapper>[@learned]`` (the navigator with that mapper and local policy)."""
+    if name == FOLLOWER:
+        return FollowerAgent(env)
+    if name == PPO_AGENT:
+        from agents.e2e import EndToEndAgent  # noqa: PLC0415
+
+        return EndToEndAgent(spec.checkpoints.get(PPO_AGENT))
+    mapper_name, _, policy = name.partition("@")
+    mapper = TimedMapper(make_mapper(mapper_name, checkpoint=spec.checkpoints.get(mapper_name)))
+    local = None
+    if policy == "learned":
+        from agents.learned_policy import LearnedLocalPolicy  # noqa: PLC0415
+
+        local = LearnedLocalPolicy(spec.checkpoints.get("local_policy"))
+    elif policy not in ("", "heuristic"):
+        raise ValueError(f"unknown local policy {policy!r}; valid: heuristic, learned")
+    return Navigator(mapper, local_policy=local, seed=spec.seed)
+
+
 def _agent(name: str):
     agents = _WORKER["agents"]
     if name not in agents:
-        spec = _WORKER["spec"]
-        if name == FOLLOWER:
-            agents[name] = FollowerAgent(_env())
-        else:
-            mapper = TimedMapper(make_mapper(name, checkpoint=spec.checkpoints.get(name)))
-            agents[name] = Navigator(mapper, seed=spec.seed)
+        agents[name] = build_agent(name, _WORKER["spec"], _env() if name == FOLLOWER else None)
     return agents[name]
 
 

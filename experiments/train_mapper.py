@@ -68,6 +68,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt as e:
         print(f"\n{e}", file=sys.stderr)
         return 130
+    if summary["rank"] != 0:  # DDP: rank 0 reports and ships
+        return 0
     print(f"done: {summary}")
     if a.ship:
         from experiments.ship_weights import evaluate_and_ship  # noqa: PLC0415

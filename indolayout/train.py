@@ -360,7 +360,8 @@ class Trainer:
                    "best_val_iou_mean": self.state.best, "best_step": self.state.best_step,
                    "stopped_early": self.state.stopped_early,
                    "train_seconds": round(self.state.seconds, 1),
-                   "train_samples": len(self.train_ds), "dataset_hash": self.data_hash}
+                   "train_samples": len(self.train_ds), "dataset_hash": self.data_hash,
+                   "rank": self.rank, "world_size": self.world}
         if self.rank == 0:
             write_json(self.out / "summary.json", {**summary, **provenance(asdict(self.cfg))})
         dist_utils.cleanup()

@@ -16,6 +16,7 @@ from pointnav_env.episode_source import EpisodeGenerator, EpisodeList
 from pointnav_env.episodes import EpisodeRules, PointNavEpisode, load_episodes
 from pointnav_env.measures import STOP, Measure, default_measures
 from pointnav_env.scene_sets import split_scene_ids
+from pointnav_env.noise import NoiseConfig, Odometry, actuation_delta
 from pointnav_env.sensors import make_sensors
 from pointnav_env.simulator import MoveResult, SimConfig, Simulator
 
@@ -64,7 +65,9 @@ class IndoPointNavEnv(gym.Env):
     split; episodes: an episode file (Habitat PointNav-v1 json.gz) or a list of
     PointNavEpisode; image_size: int or (height, width) (default 128); hfov_deg; sensors;
     agent_radius, agent_height, camera_height, forward_step, turn_angle_deg,
-    success_distance; allow_sliding; episodes_per_scene; balanced (cycle difficulties);
+    success_distance; allow_sliding; actuation_noise, odometry_noise (multipliers of the
+    LoCoBot actuation model and of the odometry noise in ``pose``, 0 = off; see
+    :mod:`pointnav_env.noise`); episodes_per_scene; balanced (cycle difficulties);
     episode_rules; catalog ("auto" uses the Sweet Home 3D furniture if installed, "none",
     or a path); render_mode ("rgb_array").
 
@@ -84,7 +87,8 @@ class IndoPointNavEnv(gym.Env):
                  success_distance: float = SUCCESS_DISTANCE, allow_sliding: bool = False,
                  episodes_per_scene: int = 10, balanced: bool = False,
                  episode_rules: EpisodeRules | None = None, catalog: str = "auto",
-                 shuffle_episodes: bool = False, render_mode: str | None = None) -> None:
+                 shuffle_episodes: bool = False, render_mode: str | None = None,
+                 actuation_noise: float = 0.0, odometry_noise: float = 0.0) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"unknown render_mode {render_mode!r}; valid: "
                              f"{self.metadata['render_modes']} or None")
@@ -95,6 +99,8 @@ class IndoPointNavEnv(gym.Env):
                                 camera_height=camera_height, forward_step=forward_step,
                                 turn_angle_deg=turn_angle_deg, allow_sliding=allow_sliding)
         self.success_distance = float(success_distance)
+        self.noise = NoiseConfig(actuation=float(actuation_noise), odometry=float(odometry_noise))
+        self._odometry = Odometry(self.noise.odometry) if self.noise.odometry > 0 else None
         self._sim = Simulator(self.config, catalog)
         self._source = self._make_source(split, num_scenes, scenes, episodes, episodes_per_scene,
                                          balanced, episode_rules or EpisodeRules(),
@@ -145,6 +151,9 @@ class IndoPointNavEnv(gym.Env):
                              f"the start in scene {episode.scene_id!r}")
         self.episode = episode
         self._sim.set_agent(start[0], start[1], episode.start_yaw)
+        if self._odometry is not None:
+            self._odometry.reset(start[0], start[1], episode.start_yaw)
+            self._sim.estimated_pose = self._odometry.pose
         for m in self._measures:
             m.reset(self._sim, episode)
         self._done = False
@@ -169,6 +178,25 @@ class IndoPointNavEnv(gym.Env):
         return self._observe(), float(reward), self._done, False, self._info(move)
 
     def _act(self, action: int) -> MoveResult:
+        if not self.noise.enabled or action == STOP:
+            return self._act_exact(action)
+        a = self._sim.agent
+        before = (a.x, a.y, a.yaw)
+        if self.noise.actuation > 0:
+            turn = math.radians(self.config.turn_angle_deg)
+            fwd = self.config.forward_step if action == MOVE_FORWARD else 0.0
+            ang = {TURN_LEFT: turn, TURN_RIGHT: -turn}.get(action, 0.0)
+            move = self._sim.move_noisy(*actuation_delta(self.np_random, fwd, ang,
+                                                         self.noise.actuation))
+        else:
+            move = self._act_exact(action)
+        if self._odometry is not None:
+            a = self._sim.agent
+            self._sim.estimated_pose = self._odometry.update(before, (a.x, a.y, a.yaw),
+                                                             self.np_random)
+        return move
+
+    def _act_exact(self, action: int) -> MoveResult:
         turn = math.radians(self.config.turn_angle_deg)
         if action == MOVE_FORWARD:
             return self._sim.move_forward()

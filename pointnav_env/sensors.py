@@ -95,8 +95,9 @@ class PoseSensor(Sensor):
 
     def observe(self, sim, episode):
         a = sim.agent
+        x, y, yaw = (a.x, a.y, a.yaw) if sim.estimated_pose is None else sim.estimated_pose
         start = (episode.start_position[0], episode.start_position[1], episode.start_yaw)
-        return pose_in_start_frame(a.x, a.y, a.yaw, start)
+        return pose_in_start_frame(x, y, yaw, start)
 
 
 class LocalMapSensor(Sensor):

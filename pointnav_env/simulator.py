@@ -66,6 +66,19 @@ class MoveResult:
     collided: bool
 
 
+def advance(navmap, x: float, y: float, dx: float, dy: float, step: float
+            ) -> tuple[float, float, bool]:
+    """Move from (x, y) by (dx, dy) m in sub-steps of at most ``step`` m; stop before the
+    first sub-step that leaves ``navmap``'s navigable cells. Returns (x, y, collided)."""
+    dist = math.hypot(dx, dy)
+    n = max(1, int(math.ceil(dist / step)))
+    for k in range(1, n + 1):
+        nx, ny = x + dx * k / n, y + dy * k / n
+        if not navmap.is_navigable((nx, ny)):
+            return x + dx * (k - 1) / n, y + dy * (k - 1) / n, True
+    return x + dx, y + dy, False
+
+
 class Simulator:
     """Holds the current scene, the agent and a renderer. Pickles without GL state or
     scene caches; those are rebuilt (deterministically) on first use."""
@@ -80,6 +93,7 @@ class Simulator:
         self.scene_id: str | None = None
         self._bundle: SceneBundle | None = None
         self.agent = AgentState(0.0, 0.0, 0.0)
+        self.estimated_pose: np.ndarray | None = None  # (x, y, yaw) odometry, when noisy
         self._frame: tuple[np.ndarray, np.ndarray] | None = None
 
     # --- scene ------------------------------------------------------------------------
@@ -113,18 +127,8 @@ class Simulator:
         self.agent = AgentState(float(x), float(y), float(wrap_angle(yaw)))
         self._frame = None
 
-    def _free(self, x: float, y: float) -> bool:
-        return self.bundle.navmap.is_navigable((x, y))
-
     def _advance(self, x: float, y: float, dx: float, dy: float) -> tuple[float, float, bool]:
-        """Move by (dx, dy) in sub-steps; stop before the first non-navigable one."""
-        dist = math.hypot(dx, dy)
-        n = max(1, int(math.ceil(dist / self.config.collision_step)))
-        for k in range(1, n + 1):
-            nx, ny = x + dx * k / n, y + dy * k / n
-            if not self._free(nx, ny):
-                return x + dx * (k - 1) / n, y + dy * (k - 1) / n, True
-        return x + dx, y + dy, False
+        return advance(self.bundle.navmap, x, y, dx, dy, self.config.collision_step)
 
     def forward_result(self, x: float, y: float, yaw: float, distance: float | None = None
                        ) -> tuple[float, float, bool]:
@@ -145,6 +149,17 @@ class Simulator:
         x, y, hit = self.forward_result(a.x, a.y, a.yaw, distance)
         moved = math.hypot(x - a.x, y - a.y)
         self.set_agent(x, y, a.yaw)
+        return MoveResult(moved, hit)
+
+    def move_noisy(self, forward: float, lateral: float, dyaw: float) -> MoveResult:
+        """Displace by (``forward``, ``lateral`` left) m in the agent frame, collision-checked
+        along the straight displacement, then turn by ``dyaw`` rad (noisy actuation)."""
+        a = self.agent
+        dist = math.hypot(forward, lateral)
+        heading = a.yaw + math.atan2(lateral, forward) if dist > 0 else a.yaw
+        x, y, hit = self.forward_result(a.x, a.y, heading, dist) if dist > 0 else (a.x, a.y, False)
+        moved = math.hypot(x - a.x, y - a.y)
+        self.set_agent(x, y, a.yaw + dyaw)
         return MoveResult(moved, hit)
 
     def turn(self, angle: float) -> MoveResult:

@@ -167,3 +167,23 @@ def test_table_commands_smoke(runs, toy_layout_root, tmp_path):
     assert len(list((out / "cache").glob("*.json"))) == 4 * 4 + 4  # models x splits + ablation
     assert layout_tables.main(["--table", "comparison", *args[:-6], "--runs",
                                str(tmp_path / "none")]) == 2
+
+
+def test_torchrun_ddp_two_processes(toy_layout_root, tmp_path):
+    """Two CPU processes (Gloo): each rank takes half of every epoch; rank 0 writes."""
+    import os
+    import subprocess
+    import sys
+
+    out = tmp_path / "ddp"
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2",
+           "-m", "experiments.train_mapper", "--preset", "tiny", "--data", str(toy_layout_root),
+           "--out", str(out), "--no-progress"]
+    res = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300,
+                         cwd=Path(__file__).resolve().parents[1])
+    assert res.returncode == 0, res.stderr[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["world_size"] == 2 and summary["rank"] == 0
+    assert summary["steps"] == 16 // (4 * 2)  # 16 toy samples, batch 4 per rank, 1 epoch
+    assert res.stdout.count("done:") == 1

@@ -1,0 +1,60 @@
+"""The learned local policy: a PPO policy (Stable-Baselines3) trained on the render-free
+``IndoWaypoint-v0`` (``python -m experiments.train_local_policy``), acting in the navigator
+on the same observation built from the navigator's own planning map."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pointnav_env.waypoint_env import CROP, TO_POINTNAV, blocked_crop, goal_features
+
+WEIGHTS = Path(__file__).resolve().parent / "weights"
+SHIPPED = WEIGHTS / "local_policy.zip"
+
+
+def load_policy_model(path: str | Path | None = None):
+    """The SB3 PPO model of a local policy (the shipped one by default)."""
+    from stable_baselines3 import PPO  # noqa: PLC0415
+
+    p = Path(path) if path is not None else SHIPPED
+    if not p.exists():
+        raise FileNotFoundError(f"local policy {p} does not exist; train it with `python -m "
+                                "experiments.train_local_policy --ship` or use "
+                                "--local-policy heuristic")
+    try:
+        return PPO.load(p, device="cpu")
+    except Exception as e:  # noqa: BLE001 - SB3 raises many kinds on a bad zip
+        raise ValueError(f"{p} is not a Stable-Baselines3 PPO policy ({e}); retrain it") from e
+
+
+def shipped_info() -> dict[str, Any]:
+    meta = WEIGHTS / "local_policy.json"
+    return json.loads(meta.read_text()) if meta.exists() else {}
+
+
+class LearnedLocalPolicy:
+    """``act(pose, local_goal, context)`` with a PPO policy; ``context`` carries the
+    navigator's state, grid and planner (:meth:`agents.navigator.Navigator._policy_context`)."""
+
+    def __init__(self, path: str | Path | None = None, deterministic: bool = True) -> None:
+        self.model = load_policy_model(path)
+        self.deterministic = deterministic
+
+    def observation(self, pose: np.ndarray, local_goal: np.ndarray, context: dict[str, Any]
+                    ) -> dict[str, np.ndarray]:
+        state, planner = context["state"], context["planner"]
+        blocked, sub = planner.blocked_around(state, pose[:2], CROP)
+        prev = np.zeros(4, np.float32)
+        prev[{1: 0, 2: 1, 3: 2}.get(state.last_action, 3)] = 1.0
+        return {"map": blocked_crop(blocked, sub, tuple(float(v) for v in pose)),
+                "goal": goal_features(tuple(float(v) for v in pose), local_goal),
+                "prev_action": prev}
+
+    def act(self, pose: np.ndarray, local_goal: np.ndarray, context: dict[str, Any]) -> int:
+        action, _ = self.model.predict(self.observation(pose, local_goal, context),
+                                       deterministic=self.deterministic)
+        return TO_POINTNAV[int(action)]

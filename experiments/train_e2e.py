@@ -1,0 +1,104 @@
+"""The end-to-end RL baseline: PPO (Stable-Baselines3) on IndoPointNav-v0 itself, from RGB +
+``pointgoal_with_gps_compass``, with a small CNN (SB3's NatureCNN) and vectorised envs.
+
+    python -m experiments.train_e2e --minutes 20 --n-envs 2 --ship
+
+Trains within a stated wall-clock budget (``--minutes``; or ``--timesteps``), shows a progress
+bar with the running success rate, logs to TensorBoard (``<out>/tb``), checkpoints to
+``<out>/last.zip`` (rerunning resumes), and ``--ship`` copies the policy to
+``agents/weights/e2e_ppo.zip`` with its config. Evaluate it with the modular agents:
+``python -m experiments.pointnav --agent ppo --mapper oracle``. This row shows what
+end-to-end RL gets for that compute; it is not a tuned result.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import os
+import shutil
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from experiments.train_local_policy import progress_callback
+from pointnav_env.provenance import provenance, write_json
+
+
+@dataclass
+class E2EConfig:
+    minutes: float = 20.0
+    timesteps: int = 2_000_000
+    n_envs: int = 2
+    num_scenes: int = 20
+    image_size: int = 128
+    seed: int = 0
+    lr: float = 2.5e-4
+    n_steps: int = 128
+    batch_size: int = 128
+    n_epochs: int = 4
+    out: str = "runs/e2e_ppo"
+
+
+def make_env(cfg: E2EConfig, rank: int):
+    os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+    import gymnasium as gym  # noqa: PLC0415
+    from stable_baselines3.common.monitor import Monitor  # noqa: PLC0415
+
+    import pointnav_env  # noqa: F401, PLC0415
+
+    env = gym.make("IndoPointNav-v0", split="train", num_scenes=cfg.num_scenes,
+                   image_size=cfg.image_size, balanced=True,
+                   sensors=("rgb", "pointgoal_with_gps_compass"))
+    env.reset(seed=cfg.seed * 1000 + rank)
+    return Monitor(env)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    defaults = E2EConfig()
+    for name, value in asdict(defaults).items():
+        p.add_argument("--" + name.replace("_", "-"), type=type(value), default=value)
+    p.add_argument("--ship", action="store_true", help="copy to agents/weights/e2e_ppo.zip")
+    a = p.parse_args(argv)
+    cfg = E2EConfig(**{k: getattr(a, k) for k in asdict(defaults)})
+    from stable_baselines3 import PPO  # noqa: PLC0415
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv  # noqa: PLC0415
+
+    fns = [functools.partial(make_env, cfg, r) for r in range(cfg.n_envs)]
+    env = SubprocVecEnv(fns, start_method="spawn") if cfg.n_envs > 1 else DummyVecEnv(fns)
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    if (out / "last.zip").exists():
+        model = PPO.load(out / "last.zip", env=env, device="cpu")
+    else:
+        model = PPO("MultiInputPolicy", env, learning_rate=cfg.lr, n_steps=cfg.n_steps,
+                    batch_size=cfg.batch_size, n_epochs=cfg.n_epochs, seed=cfg.seed,
+                    device="cpu", tensorboard_log=str(out / "tb"), verbose=0)
+    start, t0 = model.num_timesteps, time.perf_counter()
+    model.learn(max(cfg.timesteps - start, 1), reset_num_timesteps=False, tb_log_name="ppo",
+                callback=progress_callback(cfg.timesteps, start, 10_000, out,
+                                           desc="PPO end-to-end", max_seconds=60 * cfg.minutes))
+    model.save(out / "last.zip")
+    env.close()
+    seconds = time.perf_counter() - t0
+    summary = {"timesteps": int(model.num_timesteps), "train_seconds": round(seconds, 1),
+               "steps_per_second": round((model.num_timesteps - start) / max(seconds, 1e-9), 1),
+               **provenance(asdict(cfg))}
+    write_json(out / "summary.json", summary)
+    print(f"trained {summary['timesteps']} steps in {seconds / 60:.1f} min "
+          f"({summary['steps_per_second']} steps/s)")
+    if a.ship:
+        from agents.learned_policy import WEIGHTS  # noqa: PLC0415
+
+        WEIGHTS.mkdir(parents=True, exist_ok=True)
+        shutil.copy(out / "last.zip", WEIGHTS / "e2e_ppo.zip")
+        write_json(WEIGHTS / "e2e_ppo.json", {
+            "command": "python -m experiments.train_e2e " + " ".join(argv or sys.argv[1:]),
+            **summary})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,169 @@
+"""Train the learned local policy: PPO (Stable-Baselines3) on the render-free IndoWaypoint-v0.
+
+    python -m experiments.train_local_policy --timesteps 1000000 --noise 1.0 --ship
+
+Vectorised envs in one process (the env is render-free: thousands of steps/s per core),
+TensorBoard logs in ``<out>/tb``, a checkpoint every ``--save-every`` steps (rerunning the
+command resumes from ``<out>/last.zip``), then an evaluation on ``--eval-episodes`` episodes of
+the val houses (waypoint success rate). ``--ship`` copies the policy to
+``agents/weights/local_policy.zip`` with ``local_policy.json`` (command, config, evaluation,
+code version).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from pointnav_env.provenance import provenance, write_json
+
+
+@dataclass
+class LocalPolicyConfig:
+    timesteps: int = 1_000_000
+    n_envs: int = 8
+    num_scenes: int = 20
+    noise: float = 1.0
+    seed: int = 0
+    lr: float = 3e-4
+    n_steps: int = 256
+    batch_size: int = 512
+    n_epochs: int = 4
+    gamma: float = 0.98
+    ent_coef: float = 0.01
+    save_every: int = 100_000
+    eval_episodes: int = 500
+    out: str = "runs/local_policy"
+
+
+def make_vec_env(cfg: LocalPolicyConfig, split: str, n_envs: int, seed: int):
+    """``n_envs`` waypoint envs sharing one set of navmaps, in a DummyVecEnv."""
+    from stable_baselines3.common.monitor import Monitor  # noqa: PLC0415
+    from stable_baselines3.common.vec_env import DummyVecEnv  # noqa: PLC0415
+
+    from pointnav_env.waypoint_env import WaypointEnv  # noqa: PLC0415
+
+    first = WaypointEnv(split, cfg.num_scenes, actuation_noise=cfg.noise)
+    envs = [first] + [WaypointEnv(navmaps=first.navmaps, actuation_noise=cfg.noise)
+                      for _ in range(n_envs - 1)]
+    vec = DummyVecEnv([(lambda e=e: Monitor(e)) for e in envs])
+    vec.seed(seed)
+    return vec
+
+
+def progress_callback(total: int, start: int, save_every: int, out: Path,
+                      desc: str = "PPO local policy", max_seconds: float | None = None):
+    """A tqdm bar with the running success rate, periodic resumable checkpoints
+    (``out/last.zip``), and an optional wall-clock budget that ends training."""
+    from stable_baselines3.common.callbacks import BaseCallback  # noqa: PLC0415
+
+    class _Progress(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.bar = tqdm(total=total, initial=start, desc=desc, dynamic_ncols=True)
+            self.succ: list[float] = []
+            self.next_save = start + save_every
+            self.t0 = time.perf_counter()
+
+        def _on_step(self) -> bool:
+            self.bar.update(self.training_env.num_envs)
+            for info, done in zip(self.locals["infos"], self.locals["dones"]):
+                if done:
+                    self.succ = (self.succ + [float(info.get("success", False))])[-500:]
+            if self.succ:
+                self.bar.set_postfix(success=f"{np.mean(self.succ):.3f}")
+            if self.num_timesteps >= self.next_save:
+                self.model.save(out / "last.zip")
+                self.next_save += save_every
+            return max_seconds is None or time.perf_counter() - self.t0 < max_seconds
+
+        def _on_training_end(self) -> None:
+            self.bar.close()
+
+    return _Progress()
+
+
+def evaluate_policy(model: Any, cfg: LocalPolicyConfig, episodes: int, seed: int = 1
+                    ) -> dict[str, float]:
+    """Waypoint success rate, mean steps and collisions of ``model`` on val houses."""
+    from pointnav_env.waypoint_env import WaypointEnv  # noqa: PLC0415
+
+    env = WaypointEnv("val", min(cfg.num_scenes, 10), actuation_noise=cfg.noise)
+    succ, steps, hits = [], [], []
+    for k in range(episodes):
+        obs, _ = env.reset(seed=seed * 100_000 + k)
+        done = False
+        n = c = 0
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, _, term, trunc, info = env.step(int(action))
+            done, n, c = term or trunc, n + 1, c + info["collided"]
+        succ.append(float(info["success"]))
+        steps.append(n)
+        hits.append(c)
+    return {"episodes": episodes, "success": float(np.mean(succ)),
+            "steps": float(np.mean(steps)), "collisions": float(np.mean(hits))}
+
+
+def train_local_policy(cfg: LocalPolicyConfig) -> dict[str, Any]:
+    from stable_baselines3 import PPO  # noqa: PLC0415
+
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    env = make_vec_env(cfg, "train", cfg.n_envs, cfg.seed)
+    if (out / "last.zip").exists():
+        model = PPO.load(out / "last.zip", env=env, device="cpu")
+        print(f"resuming {out / 'last.zip'} at {model.num_timesteps} steps")
+    else:
+        model = PPO("MultiInputPolicy", env, learning_rate=cfg.lr, n_steps=cfg.n_steps,
+                    batch_size=cfg.batch_size, n_epochs=cfg.n_epochs, gamma=cfg.gamma,
+                    ent_coef=cfg.ent_coef, seed=cfg.seed, device="cpu", verbose=0,
+                    tensorboard_log=str(out / "tb"),
+                    policy_kwargs={"net_arch": [128, 128]})
+    start, t0 = model.num_timesteps, time.perf_counter()
+    left = cfg.timesteps - start
+    if left > 0:
+        model.learn(left, callback=progress_callback(cfg.timesteps, start, cfg.save_every, out),
+                    reset_num_timesteps=False, tb_log_name="ppo")
+    model.save(out / "last.zip")
+    seconds = time.perf_counter() - t0
+    evaluation = evaluate_policy(model, cfg, cfg.eval_episodes)
+    summary = {"timesteps": int(model.num_timesteps), "train_seconds": round(seconds, 1),
+               "steps_per_second": round((model.num_timesteps - start) / max(seconds, 1e-9), 1),
+               "eval_val": evaluation, **provenance(asdict(cfg))}
+    write_json(out / "summary.json", summary)
+    return summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    defaults = LocalPolicyConfig()
+    for name, value in asdict(defaults).items():
+        p.add_argument("--" + name.replace("_", "-"), type=type(value), default=value)
+    p.add_argument("--ship", action="store_true", help="copy to agents/weights/local_policy.zip")
+    a = p.parse_args(argv)
+    cfg = LocalPolicyConfig(**{k: getattr(a, k) for k in asdict(defaults)})
+    summary = train_local_policy(cfg)
+    print(f"waypoint success on val: {summary['eval_val']['success']:.3f} "
+          f"({summary['timesteps']} steps, {summary['steps_per_second']} steps/s)")
+    if a.ship:
+        from agents.learned_policy import WEIGHTS  # noqa: PLC0415
+
+        WEIGHTS.mkdir(parents=True, exist_ok=True)
+        shutil.copy(Path(cfg.out) / "last.zip", WEIGHTS / "local_policy.zip")
+        write_json(WEIGHTS / "local_policy.json", {
+            "command": "python -m experiments.train_local_policy " + " ".join(argv or sys.argv[1:]),
+            **summary})
+        print(f"shipped {WEIGHTS / 'local_policy.zip'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,98 @@
+"""RL with Stable-Baselines3: the waypoint env, a short PPO run, the learned local policy in
+the navigator, and the end-to-end agent wrapper."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3.common.env_checker import check_env
+
+import pointnav_env  # noqa: F401  (registers the envs)
+from pointnav_env.waypoint_env import WaypointEnv, blocked_crop, goal_features
+
+
+@pytest.fixture(scope="module")
+def waypoint_env():
+    return WaypointEnv("val", 2, catalog="none")
+
+
+def test_check_env_passes(waypoint_env):
+    with pytest.warns(UserWarning):  # SB3: a 32 x 32 'image' is below CnnPolicy's minimum
+        check_env(waypoint_env)
+    env = gym.make("IndoWaypoint-v0", split="val", num_scenes=1, catalog="none")
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+
+
+def test_forward_toward_a_goal_ahead_reaches_it(waypoint_env):
+    env = waypoint_env
+    env.reset(seed=0)
+    nm = env.navmaps[env._k]
+    for _ in range(200):  # a start with 1 m of free straight line ahead
+        start = nm.sample_navigable_point(env.np_random)
+        goal = start + np.array([1.0, 0.0])
+        if nm.line_navigable(start, goal + np.array([0.2, 0.0])):
+            break
+    env.pose, env.goal, env.steps = (float(start[0]), float(start[1]), 0.0), goal, 0
+    total, done = 0.0, False
+    while not done:
+        obs, r, term, trunc, info = env.step(0)
+        total, done = total + r, term or trunc
+    assert term and info["success"] and env.steps == 4
+    assert total == pytest.approx(1.0 - np.hypot(*(goal - env.pose[:2])) - 0.04 + 1.0, abs=1e-6)
+
+
+def test_goal_features_and_crop_orientation():
+    f = goal_features((0.0, 0.0, math.pi / 2), np.array([-1.0, 0.0]))  # goal to the left
+    assert f[0] == pytest.approx(1.0) and f[1] == pytest.approx(0.0, abs=1e-9)
+    assert f[2] == pytest.approx(1.0)
+    from pointnav_env.conventions import GridSpec
+    grid = GridSpec(x_min=-2.0, y_max=2.0, resolution=0.05, shape=(80, 80))
+    blocked = np.zeros(grid.shape, bool)
+    r, c = grid.world_to_cell(np.array([0.0, 0.5]))  # 0.5 m north of the origin
+    blocked[r, c] = True
+    crop = blocked_crop(blocked, grid, (0.0, 0.0, math.pi / 2))[0]  # facing north
+    rows, cols = np.nonzero(crop)
+    assert len(rows) == 1 and rows[0] < 16 and cols[0] in (15, 16)  # ahead, centred
+
+
+def test_short_ppo_run_saves_reloads_and_acts(tmp_path):
+    from experiments.train_local_policy import LocalPolicyConfig, train_local_policy
+
+    cfg = LocalPolicyConfig(timesteps=256, n_envs=2, num_scenes=1, n_steps=64, batch_size=64,
+                            eval_episodes=3, save_every=128, out=str(tmp_path / "lp"))
+    summary = train_local_policy(cfg)
+    assert summary["timesteps"] >= 256 and 0.0 <= summary["eval_val"]["success"] <= 1.0
+    assert (tmp_path / "lp" / "last.zip").exists()
+    from agents.learned_policy import LearnedLocalPolicy
+    from agents.mappers import OracleMapper
+    from agents.navigator import Navigator
+
+    policy = LearnedLocalPolicy(tmp_path / "lp" / "last.zip")
+    nav = Navigator(OracleMapper(), local_policy=policy)
+    obs = {"pose": np.zeros(3, np.float32),
+           "pointgoal_with_gps_compass": np.array([2.0, 0.3], np.float32),
+           "local_map": np.full((128, 128), 2, np.uint8)}
+    actions = [nav.act(obs) for _ in range(6)]
+    assert set(actions[3:]) <= {1, 2, 3}  # after the initial turns: the policy's actions
+    with pytest.raises(FileNotFoundError, match="heuristic"):
+        LearnedLocalPolicy(tmp_path / "none.zip")
+
+
+def test_end_to_end_ppo_trains_saves_and_evaluates(tmp_path):
+    from experiments import pointnav, train_e2e
+
+    out = tmp_path / "e2e"
+    assert train_e2e.main(["--timesteps", "128", "--n-envs", "1", "--num-scenes", "1",
+                           "--n-steps", "64", "--batch-size", "64", "--out", str(out)]) == 0
+    assert (out / "last.zip").exists() and (out / "summary.json").exists()
+    res = tmp_path / "pn"
+    assert pointnav.main(["--agent", "ppo", "--checkpoint", f"ppo={out / 'last.zip'}",
+                          "--episodes-per-difficulty", "1", "--num-scenes", "2", "--max-steps", "20",
+                          "--no-follower", "--out", str(res)]) == 0
+    import json
+    recs = [json.loads(x) for x in (res / "episodes_ppo.jsonl").read_text().splitlines()]
+    assert len(recs) == 3 and all(r["error"] is None and r["steps"] <= 20 for r in recs)
