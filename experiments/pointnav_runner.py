@@ -128,8 +128,11 @@ def _env():
 
         import pointnav_env  # noqa: F401, PLC0415 - registers the env
 
+        # no passive checker: after a reset that raised (an unreachable goal) gymnasium's
+        # checker fails on the next episode's first step (it keeps the failed reset's data)
         _WORKER["env"] = gym.make("IndoPointNav-v0", **_WORKER["spec"].env_kwargs,
-                                  max_episode_steps=_WORKER["spec"].max_steps)
+                                  max_episode_steps=_WORKER["spec"].max_steps,
+                                  disable_env_checker=True)
     return _WORKER["env"]
 
 

@@ -23,6 +23,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from experiments.train_local_policy import progress_callback
+from experiments.cli import add_dataclass_args, config_from_args
 from pointnav_env.provenance import provenance, write_json
 
 
@@ -57,12 +58,10 @@ def make_env(cfg: E2EConfig, rank: int):
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    defaults = E2EConfig()
-    for name, value in asdict(defaults).items():
-        p.add_argument("--" + name.replace("_", "-"), type=type(value), default=value)
+    add_dataclass_args(p, E2EConfig())
     p.add_argument("--ship", action="store_true", help="copy to agents/weights/e2e_ppo.zip")
     a = p.parse_args(argv)
-    cfg = E2EConfig(**{k: getattr(a, k) for k in asdict(defaults)})
+    cfg = config_from_args(E2EConfig, a)
     from stable_baselines3 import PPO  # noqa: PLC0415
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv  # noqa: PLC0415
 

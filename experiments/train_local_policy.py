@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from experiments.cli import add_dataclass_args, config_from_args
 from pointnav_env.provenance import provenance, write_json
 
 
@@ -144,12 +145,10 @@ def train_local_policy(cfg: LocalPolicyConfig) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    defaults = LocalPolicyConfig()
-    for name, value in asdict(defaults).items():
-        p.add_argument("--" + name.replace("_", "-"), type=type(value), default=value)
+    add_dataclass_args(p, LocalPolicyConfig())
     p.add_argument("--ship", action="store_true", help="copy to agents/weights/local_policy.zip")
     a = p.parse_args(argv)
-    cfg = LocalPolicyConfig(**{k: getattr(a, k) for k in asdict(defaults)})
+    cfg = config_from_args(LocalPolicyConfig, a)
     summary = train_local_policy(cfg)
     print(f"waypoint success on val: {summary['eval_val']['success']:.3f} "
           f"({summary['timesteps']} steps, {summary['steps_per_second']} steps/s)")

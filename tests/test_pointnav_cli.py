@@ -31,6 +31,22 @@ def test_smoke_one_episode_per_difficulty_then_resume(tmp_path):
     assert len((out / "episodes_oracle.jsonl").read_text().splitlines()) == 3
 
 
+def test_a_failing_episode_is_recorded_with_its_reason(tmp_path):
+    from dataclasses import replace
+
+    from experiments.pointnav_runner import RunSpec, run_tasks
+    from pointnav_env.episodes import generate_split_episodes
+
+    good = generate_split_episodes("val", 1, num_scenes=1, progress=False)[0]
+    bad = replace(good, episode_id="bad", goal_position=(500.0, 500.0, 0.0))
+    spec = RunSpec({"split": "val", "episodes": [good, bad], "sensors": ["local_map", "pose",
+                    "pointgoal_with_gps_compass", "rgb"]}, {}, 0, 30)
+    recs = {r["episode_id"]: r for r in run_tasks([("oracle", bad.to_dict(), False),
+                                                   ("oracle", good.to_dict(), False)], spec, 1)}
+    assert "unreachable" in recs["bad"]["error"] and recs["bad"]["success"] == 0.0
+    assert recs[good.episode_id]["error"] is None  # the run went on
+
+
 def test_unknown_mapper_is_an_error(tmp_path, capsys):
     assert pointnav.main(["--mapper", "sonar", "--out", str(tmp_path)]) == 2
     assert "valid mappers" in capsys.readouterr().err
