@@ -1,6 +1,7 @@
 """Ship trained runs as the package's weights: evaluate each run's ``best.pt`` on the full
-val split of its training source, then write it in half precision to
-``indolayout/weights/<name>.pt`` and record it in ``indolayout/weights/manifest.json``.
+val split of its training source, write it with int8 weights to
+``indolayout/weights/<name>.pt``, evaluate the shipped file too, and record both in
+``indolayout/weights/manifest.json``.
 
     python -m experiments.ship_weights --runs runs --names indolayout,ans,occant,occant_rgbd
 """
@@ -16,7 +17,7 @@ from indolayout.checkpoints import load_checkpoint
 from indolayout.data.dataset import IndoSceneDataset
 from indolayout.evaluate import evaluate_model
 from indolayout.objectives import target_key
-from indolayout.weights import ship
+from indolayout.weights import ship, shipped_path, update_entry
 
 
 def train_command(cfg: dict[str, Any], out: str | Path) -> str:
@@ -42,7 +43,12 @@ def evaluate_and_ship(run: str | Path, name: str, command: str | None = None,
            if target_key(blob["class"]) != "layout" else None)
     metrics = {"split": cfg["val_split"], "amodal_target": res["metrics"],
                **({"own_target_" + target_key(blob["class"]): own["metrics"]} if own else {})}
-    return ship(Path(run) / "best.pt", name, command or train_command(cfg, run), metrics)
+    ship(Path(run) / "best.pt", name, command or train_command(cfg, run), metrics)
+    shipped, _ = load_checkpoint(shipped_path(name))
+    res_q = evaluate_model(blob["class"], shipped, ds, target="layout", batch_size=batch_size,
+                           progress=True, desc=f"{name} shipped (int8)")
+    return update_entry(name, val_metrics_shipped={"split": cfg["val_split"],
+                                                   "amodal_target": res_q["metrics"]})
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -53,8 +59,10 @@ def main(argv: list[str] | None = None) -> int:
     for name in a.names.split(","):
         entry = evaluate_and_ship(Path(a.runs) / name, name)
         m = entry["val_metrics"]["amodal_target"]
+        q = entry["val_metrics_shipped"]["amodal_target"]
         print(f"{name}: {entry['file']} {entry['megabytes']} MB, {m['samples']} val samples, "
-              f"mIoU {100 * m['iou_mean']:.1f}, F1 {100 * m['f1_mean']:.1f}")
+              f"mIoU {100 * m['iou_mean']:.2f} (shipped int8: {100 * q['iou_mean']:.2f}), "
+              f"F1 {100 * m['f1_mean']:.2f}")
     return 0
 
 

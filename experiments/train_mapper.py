@@ -5,8 +5,8 @@
     torchrun --nproc_per_node 4 -m experiments.train_mapper --model occant --preset paper
 
 Rerunning the same command resumes from ``<out>/last.pt``; ``--fresh`` starts over.
-``--ship NAME`` evaluates the best checkpoint on the full val split and copies it in half
-precision to ``indolayout/weights/NAME.pt``, recorded in its ``manifest.json`` (command, config, dataset hash, code version, val
+``--ship NAME`` evaluates the best checkpoint on the full val split and copies it with int8
+weights to ``indolayout/weights/NAME.pt``, recorded in its ``manifest.json`` (command, config, dataset hash, code version, val
 metrics on every val split).
 """
 
@@ -38,7 +38,7 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--fresh", action="store_true", help="ignore an existing last.pt")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--ship", default=None, metavar="NAME",
-                   help="after training, ship best.pt as indolayout/weights/NAME.pt (half precision)")
+                   help="after training, ship best.pt as indolayout/weights/NAME.pt (int8 weights)")
     return p.parse_args(argv)
 
 

@@ -23,19 +23,50 @@ class CheckpointError(ValueError):
     """A checkpoint cannot be used; the message says why."""
 
 
+def quantize_int8(w: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Symmetric per-output-channel int8 quantization of a weight (out, ...): returns
+    (int8 weights, float32 scales (out,)), ``w ~= q * scale``."""
+    flat = w.detach().float().reshape(w.shape[0], -1)
+    scale = (flat.abs().amax(1) / 127.0).clamp_min(1e-12)
+    q = torch.round(flat / scale[:, None]).clamp(-127, 127).to(torch.int8)
+    return q.reshape(w.shape), scale
+
+
+def _pack(state: dict[str, torch.Tensor], precision: str
+          ) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor]]:
+    """(stored state, int8 scales) for ``precision`` "float32" | "float16" | "int8" (int8:
+    conv / linear weights, i.e. floating tensors with >= 2 dims and >= 1024 values; the
+    rest in float16)."""
+    out, scales = {}, {}
+    for k, v in state.items():
+        v = v.detach().cpu()
+        if precision == "int8" and v.is_floating_point() and v.ndim >= 2 and v.numel() >= 1024:
+            out[k], scales[k] = quantize_int8(v)
+        elif precision in ("float16", "int8") and v.is_floating_point():
+            out[k] = v.half()
+        else:
+            out[k] = v
+    return out, scales
+
+
 def save_checkpoint(path: str | Path, model_name: str, model: torch.nn.Module,
                     meta: dict[str, Any] | None = None, half: bool = False,
-                    extra_state: dict[str, Any] | None = None) -> Path:
+                    extra_state: dict[str, Any] | None = None, precision: str | None = None
+                    ) -> Path:
     """Write model ``model_name`` (a key of ``indolayout.models.MODELS``) with its config.
 
-    ``half`` stores floating-point tensors in float16 (shipped weights); ``extra_state``
-    (optimizer, scheduler, epoch, ...) is kept for resuming."""
+    ``precision``: "float32" (default), "float16" (``half=True``) or "int8" (per-channel
+    weight quantization, for shipped weights: a quarter of the float32 size);
+    ``extra_state`` (optimizer, scheduler, epoch, ...) is kept for resuming."""
     from dataclasses import asdict  # noqa: PLC0415
 
-    state = {k: (v.half() if half and v.is_floating_point() else v).cpu()
-             for k, v in model.state_dict().items()}
+    precision = precision or ("float16" if half else "float32")
+    if precision not in ("float32", "float16", "int8"):
+        raise ValueError(f"precision must be float32, float16 or int8, got {precision!r}")
+    state, scales = _pack(model.state_dict(), precision)
     blob = {"format": FORMAT, "class": model_name, "config": asdict(model.config),
-            "state_dict": state, "meta": meta or {}, "extra_state": extra_state or {}}
+            "state_dict": state, "meta": meta or {}, "extra_state": extra_state or {},
+            "precision": precision, "int8_scales": scales}
     buf = io.BytesIO()
     torch.save(blob, buf)
     return write_atomic(path, buf.getvalue())
@@ -57,6 +88,19 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     return blob
 
 
+def unpack_state(blob: dict[str, Any]) -> dict[str, torch.Tensor]:
+    """The float32 state dict of a checkpoint (dequantizing int8 weights)."""
+    scales = blob.get("int8_scales") or {}
+    out = {}
+    for k, v in blob["state_dict"].items():
+        if k in scales:
+            shape = (-1,) + (1,) * (v.ndim - 1)
+            out[k] = v.float() * scales[k].float().reshape(shape)
+        else:
+            out[k] = v.float() if v.is_floating_point() else v
+    return out
+
+
 def load_checkpoint(path: str | Path, expect: str | None = None) -> tuple[torch.nn.Module, dict]:
     """Rebuild the model of a checkpoint (float32, eval mode). ``expect`` checks the model
     name. Returns (model, checkpoint dict)."""
@@ -75,8 +119,7 @@ def load_checkpoint(path: str | Path, expect: str | None = None) -> tuple[torch.
     try:
         model = build_model(name, **{k: v for k, v in config.items()
                                      if not (name == "occant_rgbd" and k == "use_depth")})
-        state = {k: v.float() if v.is_floating_point() else v for k, v in blob["state_dict"].items()}
-        model.load_state_dict(state, strict=True)
+        model.load_state_dict(unpack_state(blob), strict=True)
     except (TypeError, RuntimeError) as e:
         raise CheckpointError(f"{str(path)!r}: its config or weights do not match model "
                               f"{name!r} ({e})") from e

@@ -34,7 +34,7 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from indolayout import distributed as dist_utils
-from indolayout.checkpoints import read_checkpoint, save_checkpoint
+from indolayout.checkpoints import read_checkpoint, save_checkpoint, unpack_state
 from indolayout.data.dataset import IndoSceneDataset
 from indolayout.evaluate import evaluate_model
 from indolayout.inference import autocast
@@ -210,8 +210,7 @@ class Trainer:
         if diff:
             raise ValueError(f"{path} was trained with a different config {diff}; use another "
                              "--out folder or --fresh to start over")
-        state = {k: v.float() if v.is_floating_point() else v for k, v in blob["state_dict"].items()}
-        self.model.load_state_dict(state)
+        self.model.load_state_dict(unpack_state(blob))
         ex = blob["extra_state"]
         self.opt.load_state_dict(ex["optimizer"])
         self.sched.load_state_dict(ex["scheduler"])

@@ -1,4 +1,4 @@
-"""Shipped mapper weights: half-precision checkpoints in ``indolayout/weights/`` with a
+"""Shipped mapper weights: int8-weight checkpoints in ``indolayout/weights/`` with a
 ``manifest.json`` recording, per model, the exact training command, its config, the dataset
 manifest hash, the code version, the val metrics and the file's sha256.
 
@@ -57,7 +57,7 @@ def resolve_checkpoint(name_or_path: str | Path, expect: str | None = None,
                        folder: Path = WEIGHTS_DIR) -> tuple[torch.nn.Module, dict[str, Any]]:
     """(model in eval mode, checkpoint dict) from a path, or from a shipped name."""
     p = Path(name_or_path)
-    if p.suffix == ".pt" or p.exists():
+    if p.suffix == ".pt" or p.is_file():
         return load_checkpoint(p, expect=expect)
     return load_checkpoint(shipped_path(str(name_or_path), folder), expect=expect)
 
@@ -71,15 +71,16 @@ def load_mapper(name: str, device: str | torch.device = "cpu", folder: Path = WE
 
 
 def ship(best: str | Path, name: str, command: str, val_metrics: dict[str, Any] | None = None,
-         folder: Path = WEIGHTS_DIR) -> dict[str, Any]:
-    """Copy checkpoint ``best`` (a training run's ``best.pt``) to ``folder/<name>.pt`` in
-    half precision and record it in the manifest; returns the manifest entry."""
+         folder: Path = WEIGHTS_DIR, precision: str = "int8") -> dict[str, Any]:
+    """Copy checkpoint ``best`` (a training run's ``best.pt``) to ``folder/<name>.pt`` at
+    ``precision`` (int8 weights by default: the four mappers fit in ~65 MB) and record it in
+    the manifest; returns the manifest entry."""
     model, blob = load_checkpoint(best)
     if blob["class"] != name:
         raise CheckpointError(f"{best} holds a {blob['class']!r} model; ship it as that name")
     meta = blob["meta"]
-    path = save_checkpoint(folder / f"{name}.pt", name, model, meta=meta, half=True)
-    entry = {"file": path.name, "sha256": _sha256(path),
+    path = save_checkpoint(folder / f"{name}.pt", name, model, meta=meta, precision=precision)
+    entry = {"file": path.name, "sha256": _sha256(path), "precision": precision,
              "megabytes": round(path.stat().st_size / 2 ** 20, 2), "command": command,
              "train_config": meta.get("train_config"), "dataset_hash": meta.get("dataset_hash"),
              "trained_code_version": meta.get("code_version"), "shipped_code_version": code_version(),
@@ -92,6 +93,14 @@ def ship(best: str | Path, name: str, command: str, val_metrics: dict[str, Any] 
     manifest[name] = entry
     write_json(folder / "manifest.json", {"format": "indolayout-weights-v1", "weights": manifest})
     return entry
+
+
+def update_entry(name: str, folder: Path = WEIGHTS_DIR, **fields: Any) -> dict[str, Any]:
+    """Add ``fields`` to the manifest entry of ``name``; returns the entry."""
+    manifest = read_manifest(folder)
+    manifest[name].update(fields)
+    write_json(folder / "manifest.json", {"format": "indolayout-weights-v1", "weights": manifest})
+    return manifest[name]
 
 
 def verify_all(folder: Path = WEIGHTS_DIR) -> list[str]:

@@ -64,3 +64,26 @@ def test_checkpoint_round_trip_and_errors(tmp_path):
     torch.save(blob, tmp_path / "mismatch.pt")
     with pytest.raises(CheckpointError, match="do not match"):
         load_checkpoint(tmp_path / "mismatch.pt")
+
+
+def test_int8_checkpoint_is_a_quarter_of_float32_and_close(tmp_path):
+    import torch
+
+    from indolayout.checkpoints import load_checkpoint, quantize_int8, save_checkpoint
+    from indolayout.models import build_model
+
+    torch.manual_seed(0)
+    model = build_model("indolayout").eval()
+    f32 = save_checkpoint(tmp_path / "f32.pt", "indolayout", model)
+    q8 = save_checkpoint(tmp_path / "q8.pt", "indolayout", model, precision="int8")
+    assert q8.stat().st_size < 0.3 * f32.stat().st_size
+    back, blob = load_checkpoint(q8)
+    assert blob["precision"] == "int8"
+    x = torch.rand(2, 3, 128, 128)
+    with torch.no_grad():
+        a, b = model(x), back(x)
+    assert (a.argmax(1) == b.argmax(1)).float().mean() > 0.97
+    w = torch.randn(8, 3, 3, 3)
+    q, s = quantize_int8(w)
+    assert q.dtype == torch.int8 and torch.allclose(q.float() * s[:, None, None, None], w,
+                                                    atol=float(s.max()) / 2 + 1e-7)
