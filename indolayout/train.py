@@ -5,7 +5,7 @@
 Seeded; AdamW with linear warm-up and cosine decay; bf16 autocast + channels_last on CPU;
 validation on the training source's val split every ``val_every`` steps with early stopping
 on its mean IoU (against the model's own target: the visible map for ANS, the amodal layout
-otherwise); CSV (``log.csv``) and TensorBoard (``tb/``) logs; ``last.pt`` (everything needed
+otherwise); CSV (``log_train.csv``, ``log_val.csv``) and TensorBoard (``tb/``) logs; ``last.pt`` (everything needed
 to resume, written atomically every ``checkpoint_minutes``, at each validation and on Ctrl-C)
 and ``best.pt``. Re-running the same command resumes from ``last.pt``: the batch order is a
 function of (seed, epoch), so a resumed run continues exactly where it stopped.
@@ -226,7 +226,7 @@ class Trainer:
     def _log(self, row: dict[str, Any]) -> None:
         if self.rank != 0:
             return
-        path = self.out / "log.csv"
+        path = self.out / f"log_{row['kind']}.csv"  # one header per kind of row
         new = not path.exists()
         with path.open("a", newline="") as f:
             w = csv.DictWriter(f, fieldnames=list(row), extrasaction="ignore")
@@ -380,7 +380,7 @@ def _tensorboard(folder: Path):
     try:
         from torch.utils.tensorboard import SummaryWriter  # noqa: PLC0415 - optional
     except ImportError:
-        print("tensorboard is not installed; logging to log.csv only (pip install tensorboard)")
+        print("tensorboard is not installed; logging to the CSV files only (pip install tensorboard)")
         return None
     return SummaryWriter(str(folder))
 

@@ -31,11 +31,14 @@ def runs(toy_layout_root, tmp_path_factory) -> Path:
 def test_runs_write_logs_checkpoints_and_summary(runs):
     for name in ("indolayout", "ans", "occant", "occant_rgbd"):
         d = runs / name
-        for f in ("last.pt", "best.pt", "config.json", "summary.json", "log.csv"):
+        for f in ("last.pt", "best.pt", "config.json", "summary.json", "log_train.csv",
+                  "log_val.csv"):
             assert (d / f).exists(), (name, f)
         assert any((d / "tb").iterdir())
-        rows = list(csv.DictReader((d / "log.csv").open()))
-        assert {r["kind"] for r in rows} == {"train", "val"}
+        val = list(csv.DictReader((d / "log_val.csv").open()))
+        assert {r["kind"] for r in val} == {"val"} and 0 <= float(val[-1]["iou_mean"]) <= 1
+        train_rows = list(csv.DictReader((d / "log_train.csv").open()))
+        assert len(train_rows) == 4 and all(float(r["total"]) > 0 for r in train_rows)
         summary = json.loads((d / "summary.json").read_text())
         assert summary["steps"] == 4 and summary["code_version"]
         model, blob = load_checkpoint(d / "best.pt", expect=name)
@@ -91,7 +94,7 @@ def test_ablation_switches_change_the_model_and_losses(toy_layout_root, tmp_path
           tmp_path / "base", progress=False)
     model, blob = load_checkpoint(tmp_path / "base" / "best.pt")
     assert model.transformer is None and blob["config"]["attention"] is False
-    rows = [r for r in csv.DictReader((tmp_path / "base" / "log.csv").open()) if r["kind"] == "train"]
+    rows = list(csv.DictReader((tmp_path / "base" / "log_train.csv").open()))
     assert all(float(r["boundary"]) == 0 and float(r["gen"]) == 0 for r in rows)
     assert "disc" not in rows[0]
 
