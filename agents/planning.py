@@ -55,10 +55,13 @@ class Planner:
         """The planning map (REFERENCE section 5) on a window (r0, r1, c0, c1)."""
         r0, r1, c0, c1 = window
         obstacles = obstacle_mask(state.global_map[:, r0:r1, c0:c1], self.config.obstacle_threshold)
+        collisions = state.collisions[r0:r1, c0:c1]
         goal = None if goal_cell is None else (int(goal_cell[0] - r0), int(goal_cell[1] - c0))
-        return build_planning_map(obstacles, state.visited[r0:r1, c0:c1],
-                                  state.collisions[r0:r1, c0:c1], goal,
-                                  GOAL_FREE_RADIUS_CELLS, self.config.dilate_cells)
+        # collision cells are obstacles the agent touched: dilated by its radius like the
+        # mapped ones (so paths keep clear of them), then kept blocked even where visited
+        return build_planning_map(obstacles | collisions, state.visited[r0:r1, c0:c1],
+                                  collisions, goal, GOAL_FREE_RADIUS_CELLS,
+                                  self.config.dilate_cells)
 
     def plan(self, state: Any, xy: np.ndarray, goal_xy: np.ndarray) -> np.ndarray | None:
         """A* path (K, 2) of global cells from the agent to the goal, or None."""
