@@ -5,7 +5,8 @@ the allocentric global map (the episode's start frame, 961 x 961 at 0.05 m) with
 sensor, A* plans on the planning map toward the goal, a local goal 0.25 m along the path is
 chosen and the local policy steers to it.
 
-Rules: 3 initial in-place turns; STOP when the estimated goal is within 0.2 m; replan every
+Rules: 3 initial in-place turns; STOP when the estimated goal is within 0.15 m (OccAnt: 0.2;
+see ``NavigatorConfig.stop_distance``); replan every
 25 steps, when the local goal is reached or becomes occupied, or after a collision; a
 forward step that moved less than 0.7 x its length marks a collision patch ahead (2 cells
 long, 1 wide, 2 wider per further consecutive collision, up to 9); when planning fails, the
@@ -38,7 +39,10 @@ from pointnav_env.measures import STOP
 class NavigatorConfig:
     forward_step: float = FORWARD_STEP       # m, the env's
     turn_angle_deg: float = TURN_ANGLE_DEG   # the env's
-    stop_distance: float = 0.2               # m, STOP when the goal estimate is this close
+    # m, STOP when the goal estimate is this close: 0.2 m in OccAnt, less a margin because the
+    # success check measures a geodesic on a 5 cm grid, which reads up to ~2 cm more than the
+    # straight line (0.2 m stopped 5 of 90 oracle episodes at 0.20-0.21 m)
+    stop_distance: float = 0.15
     initial_turns: int = 3
     replan_every: int = 25
     local_goal_distance: float = 0.25        # m along the path
