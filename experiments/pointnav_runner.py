@@ -3,7 +3,6 @@ per-episode records, and a pool of worker processes that each keep their env and
 
 from __future__ import annotations
 
-import functools
 import math
 import multiprocessing as mp
 import os
@@ -202,4 +201,4 @@ def run_tasks(tasks: list[tuple[str, dict[str, Any], bool]], spec: RunSpec, work
         return
     ctx = mp.get_context("spawn")  # GL contexts do not survive fork
     with ctx.Pool(workers, initializer=_init_worker, initargs=(spec, threads)) as pool:
-        yield from pool.imap_unordered(functools.partial(play), tasks)
+        yield from pool.imap_unordered(play, tasks)

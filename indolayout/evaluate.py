@@ -61,7 +61,7 @@ def evaluate_model(name: str, model: nn.Module, dataset: IndoSceneDataset, *,
             amodal.update(pred, truth, batch["visible"].numpy())
     model.train(was_training)
     out: dict[str, Any] = {"metrics": metrics.compute()}
-    if target == "layout" and "visible" in dataset[0]:
+    if target == "layout" and getattr(dataset, "with_visible", False):
         out["amodal"] = amodal.compute()
     return out
 

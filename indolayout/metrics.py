@@ -119,7 +119,7 @@ class AmodalAccuracy:
     Per region (``visible``, ``hidden``): accuracy (pred == target over its cells), IoU of
     occupied and free restricted to its cells, and its share of the labelled cells."""
 
-    _n: dict = field(default_factory=lambda: {r: np.zeros(7, np.int64) for r in REGIONS})
+    _n: dict = field(default_factory=lambda: {r: np.zeros(6, np.int64) for r in REGIONS})
 
     def update(self, pred: np.ndarray, target: np.ndarray, visible: np.ndarray) -> None:
         """pred, target (amodal), visible (visible-only label): (B, H, W) class indices."""
@@ -131,7 +131,6 @@ class AmodalAccuracy:
             row = [mask.sum(), (p == t).sum()]
             for c in (1, 2):
                 row += [((p == c) & (t == c)).sum(), ((p == c) | (t == c)).sum()]
-            row.append(0)
             self._n[region] += np.array(row, np.int64)
 
     def compute(self) -> dict[str, float]:
