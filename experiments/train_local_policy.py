@@ -13,17 +13,20 @@ code version).
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import shutil
 import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from tqdm import tqdm
 
 from experiments.cli import add_dataclass_args, config_from_args
+from pointnav_env.conventions import TURN_ANGLE_DEG
 from pointnav_env.provenance import provenance, write_json
 
 
@@ -68,7 +71,8 @@ def progress_callback(total: int, start: int, save_every: int, out: Path,
 
     class _Progress(BaseCallback):
         def _on_training_start(self) -> None:
-            self.bar = tqdm(total=total, initial=start, desc=desc, dynamic_ncols=True)
+            self.bar = tqdm(total=total, initial=start, desc=desc, dynamic_ncols=True,
+                            mininterval=1.0)
             self.succ: list[float] = []
             self.next_save = start + save_every
             self.t0 = time.perf_counter()
@@ -91,9 +95,10 @@ def progress_callback(total: int, start: int, save_every: int, out: Path,
     return _Progress()
 
 
-def evaluate_policy(model: Any, cfg: LocalPolicyConfig, episodes: int, seed: int = 1
-                    ) -> dict[str, float]:
-    """Waypoint success rate, mean steps and collisions of ``model`` on val houses."""
+def evaluate_policy(choose: Callable[[dict[str, np.ndarray]], int], cfg: LocalPolicyConfig,
+                    episodes: int, seed: int = 1) -> dict[str, float]:
+    """Waypoint success rate, mean steps and collisions on val houses of the policy
+    ``choose(observation) -> waypoint action``; the episodes depend only on ``seed``."""
     from pointnav_env.waypoint_env import WaypointEnv  # noqa: PLC0415
 
     env = WaypointEnv("val", min(cfg.num_scenes, 10), actuation_noise=cfg.noise)
@@ -103,14 +108,32 @@ def evaluate_policy(model: Any, cfg: LocalPolicyConfig, episodes: int, seed: int
         done = False
         n = c = 0
         while not done:
-            action, _ = model.predict(obs, deterministic=True)
-            obs, _, term, trunc, info = env.step(int(action))
+            obs, _, term, trunc, info = env.step(int(choose(obs)))
             done, n, c = term or trunc, n + 1, c + info["collided"]
         succ.append(float(info["success"]))
         steps.append(n)
         hits.append(c)
     return {"episodes": episodes, "success": float(np.mean(succ)),
             "steps": float(np.mean(steps)), "collisions": float(np.mean(hits))}
+
+
+def heuristic_choice(obs: dict[str, np.ndarray]) -> int:
+    """The navigator's heuristic local policy on a waypoint observation: forward within
+    0.9 x the turn angle of the goal bearing, else turn toward it (waypoint actions)."""
+    bearing = math.atan2(float(obs["goal"][2]), float(obs["goal"][1]))
+    if abs(bearing) <= 0.9 * math.radians(TURN_ANGLE_DEG):
+        return 0
+    return 1 if bearing > 0 else 2
+
+
+def training_time(previous_summary: Path, steps: int, seconds: float) -> dict[str, float]:
+    """Training seconds summed over the runs that a resumed command continued (read from the
+    previous ``summary.json``), and the steps/s of this run (the previous figure when this
+    run trained nothing, e.g. a rerun to re-evaluate)."""
+    prev = json.loads(previous_summary.read_text()) if previous_summary.exists() else {}
+    rate = steps / seconds if steps > 0 else prev.get("steps_per_second", 0.0)
+    return {"train_seconds": round(prev.get("train_seconds", 0.0) + (seconds if steps > 0 else 0.0), 1),
+            "steps_per_second": round(rate, 1)}
 
 
 def train_local_policy(cfg: LocalPolicyConfig) -> dict[str, Any]:
@@ -135,10 +158,12 @@ def train_local_policy(cfg: LocalPolicyConfig) -> dict[str, Any]:
                     reset_num_timesteps=False, tb_log_name="ppo")
     model.save(out / "last.zip")
     seconds = time.perf_counter() - t0
-    evaluation = evaluate_policy(model, cfg, cfg.eval_episodes)
-    summary = {"timesteps": int(model.num_timesteps), "train_seconds": round(seconds, 1),
-               "steps_per_second": round((model.num_timesteps - start) / max(seconds, 1e-9), 1),
-               "eval_val": evaluation, **provenance(asdict(cfg))}
+    evaluation = evaluate_policy(lambda o: int(model.predict(o, deterministic=True)[0]), cfg,
+                                 cfg.eval_episodes)
+    heuristic = evaluate_policy(heuristic_choice, cfg, cfg.eval_episodes)
+    summary = {"timesteps": int(model.num_timesteps),
+               **training_time(out / "summary.json", model.num_timesteps - start, seconds),
+               "eval_val": evaluation, "eval_val_heuristic": heuristic, **provenance(asdict(cfg))}
     write_json(out / "summary.json", summary)
     return summary
 
@@ -150,7 +175,8 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     cfg = config_from_args(LocalPolicyConfig, a)
     summary = train_local_policy(cfg)
-    print(f"waypoint success on val: {summary['eval_val']['success']:.3f} "
+    print(f"waypoint success on val: {summary['eval_val']['success']:.3f} (heuristic "
+          f"{summary['eval_val_heuristic']['success']:.3f}) "
           f"({summary['timesteps']} steps, {summary['steps_per_second']} steps/s)")
     if a.ship:
         from agents.learned_policy import WEIGHTS  # noqa: PLC0415
@@ -158,8 +184,8 @@ def main(argv: list[str] | None = None) -> int:
         WEIGHTS.mkdir(parents=True, exist_ok=True)
         shutil.copy(Path(cfg.out) / "last.zip", WEIGHTS / "local_policy.zip")
         write_json(WEIGHTS / "local_policy.json", {
-            "command": "python -m experiments.train_local_policy " + " ".join(argv or sys.argv[1:]),
-            **summary})
+            **summary,
+            "command": "python -m experiments.train_local_policy " + " ".join(argv or sys.argv[1:])})
         print(f"shipped {WEIGHTS / 'local_policy.zip'}")
     return 0
 

@@ -57,12 +57,28 @@ class NoiseConfig:
 
 def truncated_normal(rng: np.random.Generator, mean: float, var: float,
                      low: float | None = None) -> float:
-    """One sample of N(mean, var) truncated to [mean - 3 sd, mean + 3 sd] (and >= low)."""
+    """One sample of N(mean, var) truncated to [mean - 3 sd, mean + 3 sd] (and >= low).
+
+    Exact rejection sampling from the untruncated normal: every truncation used here keeps
+    more than 95 % of the mass, so this takes about one draw, and is ~100x faster per sample
+    than ``scipy.stats.truncnorm.rvs`` (what the tests compare the statistics with)."""
     sd = math.sqrt(var)
     a, b = -3.0, 3.0
     if low is not None:
         a = max(a, (low - mean) / sd)
-    return float(truncnorm.rvs(a, b, loc=mean, scale=sd, random_state=rng))
+    if a >= b:
+        raise ValueError(f"empty truncation: low={low} is above mean + 3 sd for N({mean}, {var})")
+    if norm_mass(a, b) < 0.05:  # rejection would be slow; never the case for LoCoBot figures
+        return float(truncnorm.rvs(a, b, loc=mean, scale=sd, random_state=rng))
+    while True:
+        z = rng.standard_normal()
+        if a <= z <= b:
+            return mean + sd * float(z)
+
+
+def norm_mass(a: float, b: float) -> float:
+    """Mass of the standard normal in [a, b]."""
+    return 0.5 * (math.erf(b / math.sqrt(2)) - math.erf(a / math.sqrt(2)))
 
 
 def actuation_delta(rng: np.random.Generator, forward: float, turn: float, multiplier: float

@@ -91,3 +91,20 @@ def test_odometry_error_accumulates_like_a_random_walk():
             odo.update((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), rng)
         finals.append(odo.pose[2])
     assert np.std(finals) == pytest.approx(ODOMETRY_STD[2] * 5, rel=0.15)
+
+
+@pytest.mark.parametrize("low", [None, 0.0, 0.02, 0.05])  # 0.05: the scipy fallback
+def test_truncated_normal_sampler_matches_scipy_truncnorm(low):
+    from scipy.stats import kstest, truncnorm
+
+    from pointnav_env.noise import truncated_normal
+
+    mean, var = 0.01, 0.0004
+    sd = math.sqrt(var)
+    a = -3.0 if low is None else max(-3.0, (low - mean) / sd)
+    rng = np.random.default_rng(3)
+    x = np.array([truncated_normal(rng, mean, var, low=low) for _ in range(3000)])
+    assert x.min() >= mean + a * sd and x.max() <= mean + 3 * sd
+    assert kstest(x, truncnorm(a, 3.0, loc=mean, scale=sd).cdf).pvalue > 0.01
+    with pytest.raises(ValueError, match="empty truncation"):
+        truncated_normal(rng, mean, var, low=mean + 4 * sd)

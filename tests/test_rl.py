@@ -86,8 +86,10 @@ def test_end_to_end_ppo_trains_saves_and_evaluates(tmp_path):
     from experiments import pointnav, train_e2e
 
     out = tmp_path / "e2e"
+    # trained on 64 px frames, evaluated on the table's 128 px ones (the agent resizes)
     assert train_e2e.main(["--timesteps", "128", "--n-envs", "1", "--num-scenes", "1",
-                           "--n-steps", "64", "--batch-size", "64", "--out", str(out)]) == 0
+                           "--image-size", "64", "--n-steps", "64", "--batch-size", "64",
+                           "--out", str(out)]) == 0
     assert (out / "last.zip").exists() and (out / "summary.json").exists()
     res = tmp_path / "pn"
     assert pointnav.main(["--agent", "ppo", "--checkpoint", f"ppo={out / 'last.zip'}",
@@ -96,3 +98,14 @@ def test_end_to_end_ppo_trains_saves_and_evaluates(tmp_path):
     import json
     recs = [json.loads(x) for x in (res / "episodes_ppo.jsonl").read_text().splitlines()]
     assert len(recs) == 3 and all(r["error"] is None and r["steps"] <= 20 for r in recs)
+
+
+def test_end_to_end_agent_rejects_a_corrupt_policy(tmp_path):
+    from agents.e2e import EndToEndAgent
+
+    bad = tmp_path / "bad.zip"
+    bad.write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="not a Stable-Baselines3 PPO policy"):
+        EndToEndAgent(bad)
+    with pytest.raises(FileNotFoundError, match="train_e2e"):
+        EndToEndAgent(tmp_path / "missing.zip")

@@ -1,0 +1,86 @@
+"""Benchmark of the render-free IndoWaypoint-v0: env steps per second on one core.
+
+``python -m experiments.bench_waypoint [--steps 50000] [--out results/bench_waypoint.json]``
+
+Measures one env in this process (one core: torch is not involved) with random actions,
+resets counted in the time, with actuation noise off and on; then the same loop with the
+shipped PPO local policy choosing the actions (env + policy inference, batch of one), when
+that policy exists. The issue's target is 2,000+ env steps/s per core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import asdict, dataclass
+from typing import Callable
+
+import numpy as np
+from tqdm import tqdm
+
+from experiments.cli import add_dataclass_args, config_from_args
+from pointnav_env.provenance import provenance, write_json
+
+
+@dataclass
+class WaypointBenchConfig:
+    steps: int = 50_000
+    policy_steps: int = 5_000
+    split: str = "val"
+    num_scenes: int = 5
+    seed: int = 0
+    out: str = "results/bench_waypoint.json"
+
+
+def _loop(env, steps: int, choose: Callable[[dict], int], desc: str) -> dict[str, float]:
+    obs, _ = env.reset(seed=0)
+    episodes = 0
+    t0 = time.perf_counter()
+    for _ in tqdm(range(steps), desc=desc, leave=False, mininterval=1.0):
+        obs, _, term, trunc, _ = env.step(choose(obs))
+        if term or trunc:
+            obs, _ = env.reset()
+            episodes += 1
+    wall = time.perf_counter() - t0
+    return {"steps": steps, "episodes": episodes, "seconds": round(wall, 2),
+            "steps_per_s": round(steps / wall, 1)}
+
+
+def run(cfg: WaypointBenchConfig) -> dict:
+    import torch  # noqa: PLC0415
+
+    from pointnav_env.waypoint_env import WaypointEnv  # noqa: PLC0415
+
+    torch.set_num_threads(1)
+    rng = np.random.default_rng(cfg.seed)
+    base = WaypointEnv(cfg.split, cfg.num_scenes)
+    out: dict = {}
+    for noise in (0.0, 1.0):
+        env = WaypointEnv(navmaps=base.navmaps, actuation_noise=noise)
+        out[f"random_noise_{noise:g}"] = _loop(env, cfg.steps, lambda _o: int(rng.integers(3)),
+                                               f"random, noise {noise:g}")
+    from agents.learned_policy import SHIPPED, load_policy_model  # noqa: PLC0415
+
+    if SHIPPED.exists():
+        model = load_policy_model()
+        env = WaypointEnv(navmaps=base.navmaps, actuation_noise=1.0)
+        out["ppo_policy_noise_1"] = _loop(
+            env, cfg.policy_steps, lambda o: int(model.predict(o, deterministic=True)[0]),
+            "shipped PPO policy")
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    add_dataclass_args(p, WaypointBenchConfig())
+    cfg = config_from_args(WaypointBenchConfig, p.parse_args(argv))
+    results = run(cfg)
+    write_json(cfg.out, {"provenance": provenance(asdict(cfg)), **results})
+    for k, v in results.items():
+        print(f"{k:22s} {v['steps_per_s']:9.1f} steps/s")
+    print(f"wrote {cfg.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
