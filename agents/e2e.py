@@ -1,14 +1,61 @@
 """The end-to-end PPO baseline as an agent: a Stable-Baselines3 policy on RGB +
-``pointgoal_with_gps_compass`` (``python -m experiments.train_e2e``)."""
+``pointgoal_with_gps_compass`` (``python -m experiments.train_e2e``).
+
+The policy chooses among the three motions (forward, left, right); STOP is called by the
+navigator's rule instead, when the goal sensor reads less than ``stop_distance`` (0.15 m).
+With STOP among its actions, PPO within a CPU budget collapses to stopping at once: an
+untrained agent rarely reaches a goal, so ending the episode at the first step (reward
+-0.01) beats wandering (measured: mean episode length 1.0 after 20 k steps). The rule is the
+one every modular agent in the table uses, so the comparison stays fair; a policy trained with
+all four actions (``--stop-action policy``) is still evaluated as it is."""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import cv2
+import gymnasium as gym
 import numpy as np
+from gymnasium import spaces
 
 from agents.learned_policy import WEIGHTS
+from agents.navigator import NavigatorConfig
+from pointnav_env.measures import STOP
+
+#: policy action (0 forward, 1 left, 2 right) -> PointNav action
+MOTIONS = (1, 2, 3)
+STOP_DISTANCE = NavigatorConfig.stop_distance
+
+
+def rule_action(pointgoal: np.ndarray, motion: int, stop_distance: float = STOP_DISTANCE) -> int:
+    """STOP when the goal sensor's distance is below ``stop_distance`` (m), else the PointNav
+    action of the policy's ``motion``."""
+    return STOP if float(pointgoal[0]) < stop_distance else MOTIONS[int(motion)]
+
+
+class AutoStop(gym.Wrapper):
+    """``IndoPointNav-v0`` for a policy over the three motions: each step's STOP is decided by
+    :func:`rule_action` from the observation the policy acted on."""
+
+    def __init__(self, env: gym.Env, stop_distance: float = STOP_DISTANCE) -> None:
+        super().__init__(env)
+        self.action_space = spaces.Discrete(len(MOTIONS))
+        self.stop_distance = float(stop_distance)
+        self._goal: np.ndarray | None = None
+
+    def reset(self, **kwargs: Any):
+        obs, info = self.env.reset(**kwargs)
+        self._goal = obs["pointgoal_with_gps_compass"]
+        return obs, info
+
+    def step(self, action):
+        if self._goal is None:
+            raise RuntimeError("call reset() before step()")
+        obs, reward, term, trunc, info = self.env.step(
+            rule_action(self._goal, int(action), self.stop_distance))
+        self._goal = obs["pointgoal_with_gps_compass"]
+        return obs, reward, term, trunc, info
 
 SHIPPED_E2E = WEIGHTS / "e2e_ppo.zip"
 OBS_KEYS = ("rgb", "pointgoal_with_gps_compass")
@@ -38,7 +85,9 @@ class EndToEndAgent:
         if missing:
             raise ValueError(f"{p} was not trained on {OBS_KEYS} (missing {missing}); it is "
                              "not an end-to-end PointNav policy")
-        self.rgb_hw = tuple(space["rgb"].shape[:2])
+        shape = space["rgb"].shape  # SB3 stores images channel-first: (3, H, W)
+        self.rgb_hw = tuple(shape[1:]) if shape[0] == 3 else tuple(shape[:2])
+        self.auto_stop = self.model.action_space.n == len(MOTIONS)
 
     def reset(self) -> None:
         pass
@@ -49,4 +98,6 @@ class EndToEndAgent:
             h, w = self.rgb_hw
             obs["rgb"] = cv2.resize(obs["rgb"], (w, h), interpolation=cv2.INTER_AREA)
         action, _ = self.model.predict(obs, deterministic=True)
+        if self.auto_stop:
+            return rule_action(observation["pointgoal_with_gps_compass"], int(action))
         return int(action)

@@ -99,7 +99,7 @@ class Navigator:
 
     # --- one step ---------------------------------------------------------------------
     def act(self, observation: dict[str, np.ndarray]) -> int:
-        st, cfg = self.state, self.config
+        st = self.state
         pose = np.asarray(observation["pose"], np.float64)
         self._check_collision(pose)
         st.pose = pose

@@ -28,6 +28,7 @@ import numpy as np
 from tqdm import tqdm
 
 from agents.mappers import MAPPERS, make_mapper
+from agents.navigator import NavigatorConfig
 from experiments.pointnav_runner import FOLLOWER, PPO_AGENT, RunSpec, run_tasks, sensors_for
 from experiments.report import write_table
 from pointnav_env.episodes import generate_split_episodes, load_episodes, save_episodes
@@ -52,6 +53,8 @@ class PointNavConfig:
     follower: bool = True
     local_policies: list[str] = field(default_factory=lambda: ["heuristic"])
     noise: float = 0.0
+    odometry_noise: float = 0.0          # the pose sensor's multiplier (--noise unless given)
+    local_goal_distance: float = NavigatorConfig.local_goal_distance  # m along the plan
     ppo: bool = False
     image_size: int = 128
     checkpoints: dict[str, str] = field(default_factory=dict)
@@ -75,6 +78,12 @@ def parse(argv: list[str] | None) -> PointNavConfig:
                    help="heuristic (default) | learned; repeat for both side by side")
     p.add_argument("--noise", type=float, default=0.0,
                    help="LoCoBot actuation + odometry noise multiplier (0 = noise-free)")
+    p.add_argument("--odometry-noise", type=float, default=None,
+                   help="odometry noise multiplier alone (default: --noise); "
+                        "--noise 1 --odometry-noise 0 = noisy motion, exact pose sensor")
+    p.add_argument("--local-goal-distance", type=float,
+                   default=NavigatorConfig.local_goal_distance,
+                   help="m along the planned path to the local policy's goal")
     p.add_argument("--agent", action="append", default=[],
                    help="extra agents: ppo (the end-to-end PPO baseline; --checkpoint ppo=PATH)")
     p.add_argument("--checkpoint", action="append", default=[], metavar="NAME=PATH")
@@ -88,6 +97,8 @@ def parse(argv: list[str] | None) -> PointNavConfig:
                          episodes_per_difficulty=a.episodes_per_difficulty, seed=a.seed,
                          workers=a.workers, max_steps=a.max_steps, video=a.video,
                          follower=not a.no_follower, noise=a.noise,
+                         odometry_noise=a.noise if a.odometry_noise is None else a.odometry_noise,
+                         local_goal_distance=a.local_goal_distance,
                          local_policies=a.local_policy or ["heuristic"], ppo=PPO_AGENT in a.agent,
                          checkpoints=dict(kv.split("=", 1) for kv in a.checkpoint))
     for extra in a.agent:
@@ -96,6 +107,10 @@ def parse(argv: list[str] | None) -> PointNavConfig:
     tag = "+".join([Path(m).stem for m in mappers] + ([PPO_AGENT] if cfg.ppo else []))
     if cfg.noise:
         tag += f"_noise{cfg.noise:g}"
+    if cfg.odometry_noise != cfg.noise:
+        tag += f"_odometry{cfg.odometry_noise:g}"
+    if cfg.local_goal_distance != NavigatorConfig.local_goal_distance:
+        tag += f"_lgd{cfg.local_goal_distance:g}"
     cfg.out = a.out or f"results/pointnav/{tag}"
     cfg.fresh = a.fresh
     return cfg
@@ -184,9 +199,10 @@ def main(argv: list[str] | None = None) -> int:
     agents = agent_names(cfg)
     env_kwargs = {"split": cfg.split, "episodes": episodes, "image_size": cfg.image_size,
                   "sensors": sensors_for(agents), "actuation_noise": cfg.noise,
-                  "odometry_noise": cfg.noise}
+                  "odometry_noise": cfg.odometry_noise}
     spec = RunSpec(env_kwargs, cfg.checkpoints, cfg.seed, cfg.max_steps,
-                   str(out / "videos") if cfg.video else None)
+                   str(out / "videos") if cfg.video else None,
+                   navigator={"local_goal_distance": cfg.local_goal_distance})
     records = {a: [] if cfg.fresh else read_records(out / f"episodes_{a}.jsonl")
                for a in agents}
     if cfg.fresh:
@@ -213,7 +229,8 @@ def main(argv: list[str] | None = None) -> int:
                  "errors"],
                 notes=f"{cfg.episodes_per_difficulty} episodes per difficulty on {cfg.num_scenes} "
                       f"'{cfg.split}' houses, seed {cfg.seed}; max {cfg.max_steps} steps; noise "
-                      f"multiplier {cfg.noise:g}. Agent "
+                      f"multipliers: actuation {cfg.noise:g}, odometry {cfg.odometry_noise:g}; local "
+                      f"goals {cfg.local_goal_distance:g} m ahead on the plan. Agent "
                       "work per step (mapper excluded), median ms: " + ", ".join(
                           f"{r['key']} {r['agent_ms']:.1f}" for r in rows
                           if r["difficulty"] == "overall" and r["key"] != FOLLOWER) + ".")

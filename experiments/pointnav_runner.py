@@ -9,14 +9,14 @@ import os
 import time
 import traceback
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from agents.mappers import Mapper, make_mapper
-from agents.navigator import Navigator
+from agents.navigator import Navigator, NavigatorConfig
 from pointnav_env.episodes import PointNavEpisode
 
 FOLLOWER = "follower"
@@ -64,6 +64,7 @@ class RunSpec:
     seed: int
     max_steps: int
     video_dir: str | None = None
+    navigator: dict[str, Any] = field(default_factory=dict)  # NavigatorConfig overrides
 
 
 def sensors_for(mappers: list[str]) -> list[str]:
@@ -100,7 +101,8 @@ def run_episode(env, agent, episode: PointNavEpisode, max_steps: int,
         obs, _, done, _, info = env.step(action)
         steps += 1
     rec = {k: info[k] for k in ("success", "spl", "soft_spl", "distance_to_goal", "path_length",
-                                "collisions") if k in info}
+                                "collisions", "odometry_error", "odometry_heading_error")
+           if k in info}
     rec.update(steps=steps, stopped=bool(done),
                agent_ms_median=1000 * float(np.median(agent_s)) if agent_s else math.nan)
     if isinstance(mapper, TimedMapper) and mapper.seconds:
@@ -153,7 +155,8 @@ def build_agent(name: str, spec: RunSpec, env=None):
         local = LearnedLocalPolicy(spec.checkpoints.get("local_policy"))
     elif policy not in ("", "heuristic"):
         raise ValueError(f"unknown local policy {policy!r}; valid: heuristic, learned")
-    return Navigator(mapper, local_policy=local, seed=spec.seed)
+    return Navigator(mapper, config=NavigatorConfig(**spec.navigator), local_policy=local,
+                     seed=spec.seed)
 
 
 def _agent(name: str):

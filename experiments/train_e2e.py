@@ -1,7 +1,11 @@
 """The end-to-end RL baseline: PPO (Stable-Baselines3) on IndoPointNav-v0 itself, from RGB +
 ``pointgoal_with_gps_compass``, with a small CNN (SB3's NatureCNN) and vectorised envs.
 
-    python -m experiments.train_e2e --minutes 20 --n-envs 2 --ship
+    python -m experiments.train_e2e --minutes 20 --image-size 64 --ship
+
+The policy picks forward / left / right and STOP comes from the navigator's rule (goal sensor
+under 0.15 m; :mod:`agents.e2e` says why); ``--stop-action policy`` learns STOP as a fourth
+action instead.
 
 Trains within a stated wall-clock budget (``--minutes``; or ``--timesteps``), shows a progress
 bar with the running success rate, logs to TensorBoard (``<out>/tb``), checkpoints to
@@ -34,6 +38,10 @@ class E2EConfig:
     n_envs: int = 2
     num_scenes: int = 20
     image_size: int = 128
+    # an untrained policy calls STOP every few steps: hundreds of episodes a minute, so stay
+    # in a house for many of them (building a house's bundle takes ~1 s)
+    episodes_per_scene: int = 200
+    stop_action: str = "rule"   # rule: STOP by the navigator's rule (agents.e2e); policy: learned
     seed: int = 0
     lr: float = 2.5e-4
     n_steps: int = 128
@@ -51,7 +59,14 @@ def make_env(cfg: E2EConfig, rank: int):
 
     env = gym.make("IndoPointNav-v0", split="train", num_scenes=cfg.num_scenes,
                    image_size=cfg.image_size, balanced=True,
+                   episodes_per_scene=cfg.episodes_per_scene,
                    sensors=("rgb", "pointgoal_with_gps_compass"))
+    if cfg.stop_action == "rule":
+        from agents.e2e import AutoStop  # noqa: PLC0415
+
+        env = AutoStop(env)
+    elif cfg.stop_action != "policy":
+        raise ValueError(f"--stop-action must be rule or policy, got {cfg.stop_action!r}")
     env.reset(seed=cfg.seed * 1000 + rank)
     return Monitor(env)
 

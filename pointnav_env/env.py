@@ -11,7 +11,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pointnav_env.conventions import SUCCESS_DISTANCE, TURN_ANGLE_DEG
+from pointnav_env.conventions import SUCCESS_DISTANCE, TURN_ANGLE_DEG, wrap_angle
 from pointnav_env.episode_source import EpisodeGenerator, EpisodeList
 from pointnav_env.episodes import EpisodeRules, PointNavEpisode, load_episodes
 from pointnav_env.measures import STOP, Measure, default_measures
@@ -216,6 +216,11 @@ class IndoPointNavEnv(gym.Env):
         info = {m.uuid: m.value for m in self._measures}
         info.update(collided=move.collided, episode_id=self.episode.episode_id,
                     scene_id=self.episode.scene_id)
+        est = self._sim.estimated_pose
+        if est is not None:  # noisy odometry: how far the pose sensor has drifted (m, deg)
+            a = self._sim.agent
+            info["odometry_error"] = float(math.hypot(est[0] - a.x, est[1] - a.y))
+            info["odometry_heading_error"] = abs(math.degrees(wrap_angle(est[2] - a.yaw)))
         return info
 
     # --- helpers for agents and experiments --------------------------------------------

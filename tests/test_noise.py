@@ -108,3 +108,23 @@ def test_truncated_normal_sampler_matches_scipy_truncnorm(low):
     assert kstest(x, truncnorm(a, 3.0, loc=mean, scale=sd).cdf).pvalue > 0.01
     with pytest.raises(ValueError, match="empty truncation"):
         truncated_normal(rng, mean, var, low=mean + 4 * sd)
+
+
+def test_info_reports_the_pose_sensor_drift():
+    env = IndoPointNavEnv(**FAST, odometry_noise=3.0)
+    obs, _ = env.reset(seed=5)
+    x0, y0, t0 = env.sim.agent.x, env.sim.agent.y, env.sim.agent.yaw
+    for a in [MOVE_FORWARD, TURN_LEFT, MOVE_FORWARD, MOVE_FORWARD] * 3:
+        obs, _, _, _, info = env.step(a)
+    # the true pose in the start frame (where the pose sensor reads) vs the sensor's reading
+    c, s = math.cos(t0), math.sin(t0)
+    dx, dy = env.sim.agent.x - x0, env.sim.agent.y - y0
+    true_xy = np.array([c * dx + s * dy, -s * dx + c * dy])
+    assert info["odometry_error"] == pytest.approx(float(np.hypot(*(obs["pose"][:2] - true_xy))),
+                                                   abs=1e-5)
+    assert info["odometry_error"] > 0 and info["odometry_heading_error"] > 0
+    env.close()
+    clean = IndoPointNavEnv(**FAST)
+    clean.reset(seed=5)
+    assert "odometry_error" not in clean.step(MOVE_FORWARD)[4]
+    clean.close()

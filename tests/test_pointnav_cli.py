@@ -68,3 +68,18 @@ def test_summary_matches_hand_computation():
     assert overall["success"] == pytest.approx(1 / 3) and overall["errors"] == 1
     assert overall["time"] == pytest.approx(270)  # failed-with-error episodes have no time
     assert ("medium", "oracle") not in rows
+
+
+def test_noise_and_local_goal_flags_reach_the_env_and_the_navigator():
+    from experiments.pointnav_runner import RunSpec, build_agent
+
+    cfg = pointnav.parse(["--mapper", "oracle", "--noise", "1", "--odometry-noise", "0",
+                          "--local-goal-distance", "0.75"])
+    assert (cfg.noise, cfg.odometry_noise, cfg.local_goal_distance) == (1.0, 0.0, 0.75)
+    assert cfg.out.endswith("oracle_noise1_odometry0_lgd0.75")
+    same = pointnav.parse(["--mapper", "oracle", "--noise", "0.5"])
+    assert same.odometry_noise == 0.5 and same.out.endswith("oracle_noise0.5")
+    nav = build_agent("oracle", RunSpec({}, {}, 0, 10, navigator={"local_goal_distance": 0.75}))
+    assert nav.config.local_goal_distance == 0.75
+    with pytest.raises(TypeError):
+        build_agent("oracle", RunSpec({}, {}, 0, 10, navigator={"no_such_option": 1}))

@@ -109,3 +109,19 @@ def test_end_to_end_agent_rejects_a_corrupt_policy(tmp_path):
         EndToEndAgent(bad)
     with pytest.raises(FileNotFoundError, match="train_e2e"):
         EndToEndAgent(tmp_path / "missing.zip")
+
+
+def test_end_to_end_stop_rule_and_wrapper():
+    import gymnasium as gym
+
+    from agents.e2e import AutoStop, rule_action
+
+    assert rule_action(np.array([0.1, 0.0]), 0) == 0          # goal reached: STOP
+    assert [rule_action(np.array([2.0, 0.5]), m) for m in range(3)] == [1, 2, 3]
+    env = AutoStop(gym.make("IndoPointNav-v0", split="val", num_scenes=1, catalog="none",
+                            sensors=("pointgoal_with_gps_compass",), disable_env_checker=True))
+    assert env.action_space == gym.spaces.Discrete(3)
+    env.reset(seed=0)
+    _, _, term, _, info = env.step(0)
+    assert not term and info["distance_to_goal"] > 0.2        # far from the goal: a motion
+    env.close()
