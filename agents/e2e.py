@@ -62,13 +62,16 @@ OBS_KEYS = ("rgb", "pointgoal_with_gps_compass")
 
 
 class EndToEndAgent:
-    """``act(observation)`` with the PPO policy (deterministic). An RGB frame of another
+    """``act(observation)`` with the PPO policy. Actions are sampled from the policy's
+    distribution with a generator seeded by ``seed`` (as habitat-baselines evaluates its PPO
+    agents), or its most likely action with ``deterministic=True``. An RGB frame of another
     size than the policy was trained on is resized to it (area interpolation), so the
     policy can be evaluated beside mappers that see larger frames."""
 
     name = "ppo"
 
-    def __init__(self, path: str | Path | None = None) -> None:
+    def __init__(self, path: str | Path | None = None, deterministic: bool = False,
+                 seed: int = 0) -> None:
         from stable_baselines3 import PPO  # noqa: PLC0415
 
         p = Path(path) if path is not None else SHIPPED_E2E
@@ -88,16 +91,31 @@ class EndToEndAgent:
         shape = space["rgb"].shape  # SB3 stores images channel-first: (3, H, W)
         self.rgb_hw = tuple(shape[1:]) if shape[0] == 3 else tuple(shape[:2])
         self.auto_stop = self.model.action_space.n == len(MOTIONS)
+        self.deterministic = bool(deterministic)
+        self.rng = np.random.default_rng(seed)
 
     def reset(self) -> None:
         pass
+
+    def action_probabilities(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """(n_actions,) the policy's action distribution for one observation."""
+        import torch  # noqa: PLC0415
+
+        tensor, _ = self.model.policy.obs_to_tensor(obs)
+        with torch.no_grad():
+            dist = self.model.policy.get_distribution(tensor)
+        return dist.distribution.probs[0].cpu().numpy().astype(np.float64)
 
     def act(self, observation: dict[str, np.ndarray]) -> int:
         obs = {k: observation[k] for k in OBS_KEYS}
         if obs["rgb"].shape[:2] != self.rgb_hw:
             h, w = self.rgb_hw
             obs["rgb"] = cv2.resize(obs["rgb"], (w, h), interpolation=cv2.INTER_AREA)
-        action, _ = self.model.predict(obs, deterministic=True)
+        if self.deterministic:
+            action, _ = self.model.predict(obs, deterministic=True)
+        else:
+            probs = self.action_probabilities(obs)
+            action = self.rng.choice(len(probs), p=probs / probs.sum())
         if self.auto_stop:
             return rule_action(observation["pointgoal_with_gps_compass"], int(action))
         return int(action)

@@ -56,6 +56,7 @@ class PointNavConfig:
     odometry_noise: float = 0.0          # the pose sensor's multiplier (--noise unless given)
     local_goal_distance: float = NavigatorConfig.local_goal_distance  # m along the plan
     ppo: bool = False
+    ppo_deterministic: bool = False
     image_size: int = 128
     checkpoints: dict[str, str] = field(default_factory=dict)
     out: str = ""
@@ -86,6 +87,8 @@ def parse(argv: list[str] | None) -> PointNavConfig:
                    help="m along the planned path to the local policy's goal")
     p.add_argument("--agent", action="append", default=[],
                    help="extra agents: ppo (the end-to-end PPO baseline; --checkpoint ppo=PATH)")
+    p.add_argument("--ppo-deterministic", action="store_true",
+                   help="the PPO agent takes its most likely action (default: samples, seeded)")
     p.add_argument("--checkpoint", action="append", default=[], metavar="NAME=PATH")
     p.add_argument("--out", default=None, help="default results/pointnav/<mappers>")
     p.add_argument("--fresh", action="store_true", help="ignore episodes recorded earlier")
@@ -100,11 +103,14 @@ def parse(argv: list[str] | None) -> PointNavConfig:
                          odometry_noise=a.noise if a.odometry_noise is None else a.odometry_noise,
                          local_goal_distance=a.local_goal_distance,
                          local_policies=a.local_policy or ["heuristic"], ppo=PPO_AGENT in a.agent,
+                         ppo_deterministic=a.ppo_deterministic,
                          checkpoints=dict(kv.split("=", 1) for kv in a.checkpoint))
     for extra in a.agent:
         if extra != PPO_AGENT:
             p.error(f"unknown --agent {extra!r}; valid: {PPO_AGENT}")
     tag = "+".join([Path(m).stem for m in mappers] + ([PPO_AGENT] if cfg.ppo else []))
+    if cfg.ppo and cfg.ppo_deterministic:
+        tag += "_deterministic"
     if cfg.noise:
         tag += f"_noise{cfg.noise:g}"
     if cfg.odometry_noise != cfg.noise:
@@ -202,7 +208,8 @@ def main(argv: list[str] | None = None) -> int:
                   "odometry_noise": cfg.odometry_noise}
     spec = RunSpec(env_kwargs, cfg.checkpoints, cfg.seed, cfg.max_steps,
                    str(out / "videos") if cfg.video else None,
-                   navigator={"local_goal_distance": cfg.local_goal_distance})
+                   navigator={"local_goal_distance": cfg.local_goal_distance},
+                   ppo_deterministic=cfg.ppo_deterministic)
     records = {a: [] if cfg.fresh else read_records(out / f"episodes_{a}.jsonl")
                for a in agents}
     if cfg.fresh:

@@ -65,6 +65,7 @@ class RunSpec:
     max_steps: int
     video_dir: str | None = None
     navigator: dict[str, Any] = field(default_factory=dict)  # NavigatorConfig overrides
+    ppo_deterministic: bool = False                          # the PPO agent's argmax actions
 
 
 def sensors_for(mappers: list[str]) -> list[str]:
@@ -145,7 +146,8 @@ def build_agent(name: str, spec: RunSpec, env=None):
     if name == PPO_AGENT:
         from agents.e2e import EndToEndAgent  # noqa: PLC0415
 
-        return EndToEndAgent(spec.checkpoints.get(PPO_AGENT))
+        return EndToEndAgent(spec.checkpoints.get(PPO_AGENT), deterministic=spec.ppo_deterministic,
+                             seed=spec.seed)
     mapper_name, _, policy = name.partition("@")
     mapper = TimedMapper(make_mapper(mapper_name, checkpoint=spec.checkpoints.get(mapper_name)))
     local = None

@@ -98,6 +98,17 @@ def test_end_to_end_ppo_trains_saves_and_evaluates(tmp_path):
     import json
     recs = [json.loads(x) for x in (res / "episodes_ppo.jsonl").read_text().splitlines()]
     assert len(recs) == 3 and all(r["error"] is None and r["steps"] <= 20 for r in recs)
+    from agents.e2e import EndToEndAgent
+
+    obs = {"rgb": np.zeros((128, 128, 3), np.uint8),
+           "pointgoal_with_gps_compass": np.array([3.0, 0.4], np.float32)}
+    greedy = EndToEndAgent(out / "last.zip", deterministic=True)
+    probs = greedy.action_probabilities({"rgb": np.zeros((64, 64, 3), np.uint8),
+                                         "pointgoal_with_gps_compass": obs["pointgoal_with_gps_compass"]})
+    assert probs.shape == (3,) and probs.sum() == pytest.approx(1.0, abs=1e-5)
+    assert greedy.act(obs) == 1 + int(np.argmax(probs))  # forward/left/right -> PointNav 1/2/3
+    a, b = EndToEndAgent(out / "last.zip", seed=7), EndToEndAgent(out / "last.zip", seed=7)
+    assert [a.act(obs) for _ in range(20)] == [b.act(obs) for _ in range(20)]  # seeded
 
 
 def test_end_to_end_agent_rejects_a_corrupt_policy(tmp_path):
