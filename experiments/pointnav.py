@@ -3,6 +3,8 @@
     python -m experiments.pointnav --mapper indolayout
     python -m experiments.pointnav --mapper all --episodes-per-difficulty 30 --workers 2
     python -m experiments.pointnav --mapper oracle --mapper depth --video 3
+    python -m experiments.pointnav --mapper oracle --noise 1 --local-policy heuristic --local-policy learned
+    python -m experiments.pointnav --agent ppo          # the end-to-end PPO baseline
 
 Episodes: ``--episodes-per-difficulty`` each of easy / medium / hard on the ``--split``
 houses (generated with Habitat's rules, seeded, saved as ``episodes.json.gz``; the same
@@ -11,6 +13,8 @@ it). Per agent and difficulty: success, SPL, SoftSPL and time (steps); written a
 CSV and JSON with the resolved config, and every episode as a line of
 ``episodes_<agent>.jsonl``. Rerunning the same command skips the episodes already recorded
 (``--fresh`` starts over). One failing episode is recorded as failed with its reason.
+``--noise`` scales LoCoBot actuation and odometry noise (``--odometry-noise`` sets the pose
+sensor's part alone); ``--local-goal-distance`` moves the local goal along the plan.
 """
 
 from __future__ import annotations
