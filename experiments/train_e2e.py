@@ -7,9 +7,10 @@ The policy picks forward / left / right and STOP comes from the navigator's rule
 under 0.15 m; :mod:`agents.e2e` says why); ``--stop-action policy`` learns STOP as a fourth
 action instead.
 
-Trains within a stated wall-clock budget (``--minutes``; or ``--timesteps``), shows a progress
-bar with the running success rate, logs to TensorBoard (``<out>/tb``), checkpoints to
-``<out>/last.zip`` (rerunning resumes), and ``--ship`` copies the policy to
+Trains within a stated wall-clock budget (``--minutes``, over all runs of the output folder:
+a resumed run only uses what is left; or ``--timesteps``), shows a progress bar with the running
+success rate, logs to TensorBoard (``<out>/tb``), checkpoints to ``<out>/last.zip`` with the
+training clock in ``<out>/clock.json`` (rerunning resumes), and ``--ship`` copies the policy to
 ``agents/weights/e2e_ppo.zip`` with its config. Evaluate it with the modular agents:
 ``python -m experiments.pointnav --agent ppo --mapper oracle``. This row shows what
 end-to-end RL gets for that compute; it is not a tuned result.
@@ -22,12 +23,11 @@ import functools
 import os
 import shutil
 import sys
-import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from experiments.train_local_policy import progress_callback
 from experiments.cli import add_dataclass_args, config_from_args
+from experiments.ppo_common import TrainingClock, progress_callback, timing
 from pointnav_env.provenance import provenance, write_json
 
 
@@ -90,18 +90,22 @@ def main(argv: list[str] | None = None) -> int:
         model = PPO("MultiInputPolicy", env, learning_rate=cfg.lr, n_steps=cfg.n_steps,
                     batch_size=cfg.batch_size, n_epochs=cfg.n_epochs, seed=cfg.seed,
                     device="cpu", tensorboard_log=str(out / "tb"), verbose=0)
-    start, t0 = model.num_timesteps, time.perf_counter()
-    model.learn(max(cfg.timesteps - start, 1), reset_num_timesteps=False, tb_log_name="ppo",
-                callback=progress_callback(cfg.timesteps, start, 10_000, out,
-                                           desc="PPO end-to-end", max_seconds=60 * cfg.minutes))
-    model.save(out / "last.zip")
+    start, clock = model.num_timesteps, TrainingClock(out)
+    if start < cfg.timesteps and clock.total < 60 * cfg.minutes:  # budget over all runs
+        clock.start()
+        model.learn(cfg.timesteps - start, reset_num_timesteps=False, tb_log_name="ppo",
+                    callback=progress_callback(cfg.timesteps, start, 10_000, out, clock,
+                                               desc="PPO end-to-end",
+                                               max_seconds=60 * cfg.minutes))
+        model.save(out / "last.zip")
+        clock.stop(model.num_timesteps)
+    if not (out / "last.zip").exists():  # nothing trained (a zero budget): save the initial one
+        model.save(out / "last.zip")
     env.close()
-    seconds = time.perf_counter() - t0
-    summary = {"timesteps": int(model.num_timesteps), "train_seconds": round(seconds, 1),
-               "steps_per_second": round((model.num_timesteps - start) / max(seconds, 1e-9), 1),
+    summary = {"timesteps": int(model.num_timesteps), **timing(clock, model.num_timesteps),
                **provenance(asdict(cfg))}
     write_json(out / "summary.json", summary)
-    print(f"trained {summary['timesteps']} steps in {seconds / 60:.1f} min "
+    print(f"trained {summary['timesteps']} steps in {summary['train_seconds'] / 60:.1f} min "
           f"({summary['steps_per_second']} steps/s)")
     if a.ship:
         from agents.learned_policy import WEIGHTS  # noqa: PLC0415

@@ -13,19 +13,17 @@ code version).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import shutil
 import sys
-import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
-from tqdm import tqdm
 
 from experiments.cli import add_dataclass_args, config_from_args
+from experiments.ppo_common import TrainingClock, progress_callback, timing
 from pointnav_env.conventions import TURN_ANGLE_DEG
 from pointnav_env.provenance import provenance, write_json
 
@@ -63,38 +61,6 @@ def make_vec_env(cfg: LocalPolicyConfig, split: str, n_envs: int, seed: int):
     return vec
 
 
-def progress_callback(total: int, start: int, save_every: int, out: Path,
-                      desc: str = "PPO local policy", max_seconds: float | None = None):
-    """A tqdm bar with the running success rate, periodic resumable checkpoints
-    (``out/last.zip``), and an optional wall-clock budget that ends training."""
-    from stable_baselines3.common.callbacks import BaseCallback  # noqa: PLC0415
-
-    class _Progress(BaseCallback):
-        def _on_training_start(self) -> None:
-            self.bar = tqdm(total=total, initial=start, desc=desc, dynamic_ncols=True,
-                            mininterval=1.0)
-            self.succ: list[float] = []
-            self.next_save = start + save_every
-            self.t0 = time.perf_counter()
-
-        def _on_step(self) -> bool:
-            self.bar.update(self.training_env.num_envs)
-            for info, done in zip(self.locals["infos"], self.locals["dones"]):
-                if done:
-                    self.succ = (self.succ + [float(info.get("success", False))])[-500:]
-            if self.succ:
-                self.bar.set_postfix(success=f"{np.mean(self.succ):.3f}")
-            if self.num_timesteps >= self.next_save:
-                self.model.save(out / "last.zip")
-                self.next_save += save_every
-            return max_seconds is None or time.perf_counter() - self.t0 < max_seconds
-
-        def _on_training_end(self) -> None:
-            self.bar.close()
-
-    return _Progress()
-
-
 def evaluate_policy(choose: Callable[[dict[str, np.ndarray]], int], cfg: LocalPolicyConfig,
                     episodes: int, seed: int = 1) -> dict[str, float]:
     """Waypoint success rate, mean steps and collisions on val houses of the policy
@@ -126,16 +92,6 @@ def heuristic_choice(obs: dict[str, np.ndarray]) -> int:
     return 1 if bearing > 0 else 2
 
 
-def training_time(previous_summary: Path, steps: int, seconds: float) -> dict[str, float]:
-    """Training seconds summed over the runs that a resumed command continued (read from the
-    previous ``summary.json``), and the steps/s of this run (the previous figure when this
-    run trained nothing, e.g. a rerun to re-evaluate)."""
-    prev = json.loads(previous_summary.read_text()) if previous_summary.exists() else {}
-    rate = steps / seconds if steps > 0 else prev.get("steps_per_second", 0.0)
-    return {"train_seconds": round(prev.get("train_seconds", 0.0) + (seconds if steps > 0 else 0.0), 1),
-            "steps_per_second": round(rate, 1)}
-
-
 def train_local_policy(cfg: LocalPolicyConfig) -> dict[str, Any]:
     from stable_baselines3 import PPO  # noqa: PLC0415
 
@@ -151,18 +107,20 @@ def train_local_policy(cfg: LocalPolicyConfig) -> dict[str, Any]:
                     ent_coef=cfg.ent_coef, seed=cfg.seed, device="cpu", verbose=0,
                     tensorboard_log=str(out / "tb"),
                     policy_kwargs={"net_arch": [128, 128]})
-    start, t0 = model.num_timesteps, time.perf_counter()
+    start, clock = model.num_timesteps, TrainingClock(out)
     left = cfg.timesteps - start
     if left > 0:
-        model.learn(left, callback=progress_callback(cfg.timesteps, start, cfg.save_every, out),
+        clock.start()
+        model.learn(left, callback=progress_callback(cfg.timesteps, start, cfg.save_every, out,
+                                                     clock, desc="PPO local policy"),
                     reset_num_timesteps=False, tb_log_name="ppo")
-    model.save(out / "last.zip")
-    seconds = time.perf_counter() - t0
+        model.save(out / "last.zip")
+        clock.stop(model.num_timesteps)
     evaluation = evaluate_policy(lambda o: int(model.predict(o, deterministic=True)[0]), cfg,
                                  cfg.eval_episodes)
     heuristic = evaluate_policy(heuristic_choice, cfg, cfg.eval_episodes)
     summary = {"timesteps": int(model.num_timesteps),
-               **training_time(out / "summary.json", model.num_timesteps - start, seconds),
+               **timing(clock, model.num_timesteps),
                "eval_val": evaluation, "eval_val_heuristic": heuristic, **provenance(asdict(cfg))}
     write_json(out / "summary.json", summary)
     return summary

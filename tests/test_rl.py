@@ -59,7 +59,7 @@ def test_goal_features_and_crop_orientation():
     assert len(rows) == 1 and rows[0] < 16 and cols[0] in (15, 16)  # ahead, centred
 
 
-def test_short_ppo_run_saves_reloads_and_acts(tmp_path):
+def test_short_ppo_run_saves_reloads_and_acts(tmp_path, capsys):
     from experiments.train_local_policy import LocalPolicyConfig, train_local_policy
 
     cfg = LocalPolicyConfig(timesteps=256, n_envs=2, num_scenes=1, n_steps=64, batch_size=64,
@@ -80,6 +80,12 @@ def test_short_ppo_run_saves_reloads_and_acts(tmp_path):
     assert set(actions[3:]) <= {1, 2, 3}  # after the initial turns: the policy's actions
     with pytest.raises(FileNotFoundError, match="heuristic"):
         LearnedLocalPolicy(tmp_path / "none.zip")
+    from dataclasses import replace
+
+    capsys.readouterr()
+    more = train_local_policy(replace(cfg, timesteps=512))  # the same folder: resumes
+    assert "resuming" in capsys.readouterr().out
+    assert more["timesteps"] >= 512 and more["train_seconds"] >= summary["train_seconds"]
 
 
 def test_end_to_end_ppo_trains_saves_and_evaluates(tmp_path):
