@@ -30,6 +30,7 @@ from agents.global_map import GlobalMapConfig, global_grid, probs_to_channels, r
 from agents.local_policy import MOVE_FORWARD, TURN_LEFT, HeuristicLocalPolicy, LocalPolicy
 from agents.mappers import Mapper
 from agents.planning import PlanConfig, Planner
+from agents.pose_correction import PoseCorrectionConfig, compose_increment, match_pose
 from pointnav_env.conventions import FORWARD_STEP, TURN_ANGLE_DEG
 from pointnav_env.measures import STOP
 
@@ -54,6 +55,10 @@ class NavigatorConfig:
     agent_radius: float = 0.1                # m, for the visited mask and the patch offset
     map: GlobalMapConfig = field(default_factory=GlobalMapConfig)
     plan: PlanConfig = field(default_factory=PlanConfig)
+    # correct the odometry each step by matching the local map against the global map
+    # (agents.pose_correction; off by default, for the noisy setting)
+    pose_correction: bool = False
+    pose_search: PoseCorrectionConfig = field(default_factory=PoseCorrectionConfig)
 
 
 @dataclass
@@ -64,7 +69,8 @@ class NavigatorState:
     visited: np.ndarray                      # (N, N) bool, cells the agent stood on
     collisions: np.ndarray                   # (N, N) bool, cells marked by collisions
     step: int = 0
-    pose: np.ndarray | None = None           # (3,) x, y, yaw (start frame)
+    pose: np.ndarray | None = None           # (3,) x, y, yaw (start frame), as used
+    sensed_pose: np.ndarray | None = None    # (3,) the pose sensor's last reading
     last_action: int | None = None
     goal_xy: np.ndarray | None = None        # (2,) m, start frame
     local_goal: np.ndarray | None = None     # (2,) m, start frame
@@ -100,12 +106,14 @@ class Navigator:
     # --- one step ---------------------------------------------------------------------
     def act(self, observation: dict[str, np.ndarray]) -> int:
         st = self.state
-        pose = np.asarray(observation["pose"], np.float64)
-        self._check_collision(pose)
-        st.pose = pose
+        sensed = np.asarray(observation["pose"], np.float64)
+        local = self.mapper.predict(observation)
+        pose = self._estimate_pose(sensed, local)
+        self._check_collision(pose, sensed)
+        st.pose, st.sensed_pose = pose, sensed
         if st.goal_xy is None:  # the point goal is read once; then odometry tracks it
             st.goal_xy = goal_from_observation(pose, observation["pointgoal_with_gps_compass"])
-        self._update_map(observation)
+        self._update_map(local)
         st.step += 1
         action = self._choose(pose)
         st.last_action = action
@@ -128,9 +136,17 @@ class Navigator:
         return {"state": self.state, "grid": self.grid, "planner": self.planner}
 
     # --- map ----------------------------------------------------------------------------
-    def _update_map(self, observation: dict[str, np.ndarray]) -> None:
+    def _estimate_pose(self, sensed: np.ndarray, local: np.ndarray) -> np.ndarray:
+        """The sensor's pose, or with ``pose_correction`` the corrected pose advanced by the
+        sensor's increment and matched against the map built so far."""
         st = self.state
-        local = self.mapper.predict(observation)
+        if not self.config.pose_correction or st.pose is None:
+            return sensed
+        predicted = compose_increment(st.pose, st.sensed_pose, sensed)
+        return match_pose(st.global_map, self.grid, local, predicted, self.config.pose_search)
+
+    def _update_map(self, local: np.ndarray) -> None:
+        st = self.state
         st.last_local_map = local
         st.global_map = register(st.global_map, probs_to_channels(local), tuple(st.pose),
                                  self.config.map)
@@ -146,11 +162,12 @@ class Navigator:
         mask[cells[inside, 0], cells[inside, 1]] = True
 
     # --- collisions -----------------------------------------------------------------------
-    def _check_collision(self, pose: np.ndarray) -> None:
+    def _check_collision(self, pose: np.ndarray, sensed: np.ndarray) -> None:
+        """A forward step the sensor saw as short marks a patch ahead of ``pose``."""
         st, cfg = self.state, self.config
         if st.last_action != MOVE_FORWARD or st.pose is None:
             return
-        moved = float(np.hypot(*(pose[:2] - st.pose[:2])))
+        moved = float(np.hypot(*(sensed[:2] - st.sensed_pose[:2])))
         if moved >= cfg.collision_ratio * cfg.forward_step:
             st.collision_width = 0
             return

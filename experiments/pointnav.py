@@ -59,6 +59,7 @@ class PointNavConfig:
     noise: float = 0.0
     odometry_noise: float = 0.0          # the pose sensor's multiplier (--noise unless given)
     local_goal_distance: float = NavigatorConfig.local_goal_distance  # m along the plan
+    pose_correction: bool = False        # match local maps to the global map (noisy odometry)
     ppo: bool = False
     ppo_deterministic: bool = False
     image_size: int = 128
@@ -89,6 +90,8 @@ def parse(argv: list[str] | None) -> PointNavConfig:
     p.add_argument("--local-goal-distance", type=float,
                    default=NavigatorConfig.local_goal_distance,
                    help="m along the planned path to the local policy's goal")
+    p.add_argument("--pose-correction", action="store_true",
+                   help="correct noisy odometry by matching each local map to the global map")
     p.add_argument("--agent", action="append", default=[],
                    help="extra agents: ppo (the end-to-end PPO baseline; --checkpoint ppo=PATH)")
     p.add_argument("--ppo-deterministic", action="store_true",
@@ -106,6 +109,7 @@ def parse(argv: list[str] | None) -> PointNavConfig:
                          follower=not a.no_follower, noise=a.noise,
                          odometry_noise=a.noise if a.odometry_noise is None else a.odometry_noise,
                          local_goal_distance=a.local_goal_distance,
+                         pose_correction=a.pose_correction,
                          local_policies=a.local_policy or ["heuristic"], ppo=PPO_AGENT in a.agent,
                          ppo_deterministic=a.ppo_deterministic,
                          checkpoints=dict(kv.split("=", 1) for kv in a.checkpoint))
@@ -121,6 +125,8 @@ def parse(argv: list[str] | None) -> PointNavConfig:
         tag += f"_odometry{cfg.odometry_noise:g}"
     if cfg.local_goal_distance != NavigatorConfig.local_goal_distance:
         tag += f"_lgd{cfg.local_goal_distance:g}"
+    if cfg.pose_correction:
+        tag += "_posecorrection"
     cfg.out = a.out or f"results/pointnav/{tag}"
     cfg.fresh = a.fresh
     return cfg
@@ -212,7 +218,8 @@ def main(argv: list[str] | None = None) -> int:
                   "odometry_noise": cfg.odometry_noise}
     spec = RunSpec(env_kwargs, cfg.checkpoints, cfg.seed, cfg.max_steps,
                    str(out / "videos") if cfg.video else None,
-                   navigator={"local_goal_distance": cfg.local_goal_distance},
+                   navigator={"local_goal_distance": cfg.local_goal_distance,
+                              "pose_correction": cfg.pose_correction},
                    ppo_deterministic=cfg.ppo_deterministic)
     records = {a: [] if cfg.fresh else read_records(out / f"episodes_{a}.jsonl")
                for a in agents}
@@ -241,7 +248,8 @@ def main(argv: list[str] | None = None) -> int:
                 notes=f"{cfg.episodes_per_difficulty} episodes per difficulty on {cfg.num_scenes} "
                       f"'{cfg.split}' houses, seed {cfg.seed}; max {cfg.max_steps} steps; noise "
                       f"multipliers: actuation {cfg.noise:g}, odometry {cfg.odometry_noise:g}; local "
-                      f"goals {cfg.local_goal_distance:g} m ahead on the plan. Agent "
+                      f"goals {cfg.local_goal_distance:g} m ahead on the plan; pose correction "
+                      f"{'on' if cfg.pose_correction else 'off'}. Agent "
                       "work per step (mapper excluded), median ms: " + ", ".join(
                           f"{r['key']} {r['agent_ms']:.1f}" for r in rows
                           if r["difficulty"] == "overall" and r["key"] != FOLLOWER) + ".")

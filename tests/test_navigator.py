@@ -81,14 +81,15 @@ def test_collision_patch_widens_and_resets():
     cfg = nav.config
     st = nav.state
     st.pose, st.last_action = np.array([0.0, 0.0, 0.0]), 1
+    st.sensed_pose = st.pose.copy()
     widths = []
     for _ in range(6):  # forward steps that do not move: consecutive collisions
         st.collisions[:] = False
-        nav._check_collision(np.array([0.0, 0.0, 0.0]))
+        nav._check_collision(np.array([0.0, 0.0, 0.0]), np.array([0.0, 0.0, 0.0]))
         st.last_action = 1
         widths.append(int(st.collisions.sum()) // cfg.collision_length)
     assert widths == [1, 3, 5, 7, 9, 9]
-    nav._check_collision(np.array([0.25, 0.0, 0.0]))  # a full step: reset
+    nav._check_collision(np.array([0.25, 0.0, 0.0]), np.array([0.25, 0.0, 0.0]))  # full step
     assert st.collision_width == 0
 
 

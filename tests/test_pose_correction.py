@@ -1,0 +1,67 @@
+"""Scan-to-map pose correction: it recovers a known pose offset and leaves odometry alone
+when there is nothing to match."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from agents.global_map import GlobalMapConfig, global_grid, new_global_map, probs_to_channels, register
+from agents.pose_correction import PoseCorrectionConfig, compose_increment, match_pose
+from pointnav_env.conventions import FREE, OCCUPIED, local_map_grid
+
+
+def _walls(xy: np.ndarray) -> np.ndarray:
+    """An L-shaped corner and a pillar in the world: bool occupancy at points (..., 2)."""
+    x, y = xy[..., 0], xy[..., 1]
+    return (((x > 2.0) & (x < 2.15)) | ((y > 1.2) & (y < 1.35)) |
+            ((np.abs(x - 1.2) < 0.1) & (np.abs(y + 0.6) < 0.1)))
+
+
+def _local(pose) -> np.ndarray:
+    occ = _walls(local_map_grid(pose))
+    probs = np.zeros((3, 128, 128), np.float32)
+    probs[OCCUPIED][occ] = 1.0
+    probs[FREE][~occ] = 1.0
+    return probs
+
+
+def _map(cfg: GlobalMapConfig) -> np.ndarray:
+    m = new_global_map(cfg)
+    for yaw in np.radians([0, 30, 60, -30, -60]):
+        m = register(m, probs_to_channels(_local((0.0, 0.0, yaw))), (0.0, 0.0, yaw), cfg)
+    return m
+
+
+@pytest.mark.parametrize("offset", [(0.05, -0.05, 2.0), (-0.075, 0.025, -3.0), (0.1, 0.0, 0.0)])
+def test_match_recovers_a_known_offset(offset):
+    cfg = GlobalMapConfig()
+    grid, m = global_grid(cfg), _map(cfg)
+    truth = np.array([0.2, 0.1, math.radians(20)])
+    predicted = truth + np.array([offset[0], offset[1], math.radians(offset[2])])
+    got = match_pose(m, grid, _local(tuple(truth)), predicted)
+    assert np.hypot(*(got[:2] - truth[:2])) <= 0.03
+    assert abs(math.degrees(got[2] - truth[2])) <= 1.01
+    assert np.hypot(*(predicted[:2] - truth[:2])) > 0.04 or abs(offset[2]) > 1
+
+
+def test_nothing_to_match_keeps_the_prediction():
+    cfg = GlobalMapConfig()
+    grid = global_grid(cfg)
+    pred = np.array([0.3, -0.2, 0.5])
+    empty_local = np.zeros((3, 128, 128), np.float32)
+    empty_local[FREE] = 1.0                                 # no occupied cell
+    assert np.array_equal(match_pose(_map(cfg), grid, empty_local, pred), pred)
+    blank = new_global_map(cfg)                             # nothing mapped yet
+    assert np.array_equal(match_pose(blank, grid, _local(tuple(pred)), pred), pred)
+    strict = PoseCorrectionConfig(min_gain=10.0)            # no candidate can gain this much
+    assert np.array_equal(match_pose(_map(cfg), grid, _local((0.2, 0.1, 0.3)), pred, strict), pred)
+
+
+def test_compose_increment_moves_the_corrected_pose_like_the_sensor():
+    before, now = np.array([1.0, 2.0, math.pi / 2]), np.array([1.0, 2.25, math.pi / 2 + 0.1])
+    corrected = np.array([0.0, 0.0, 0.0])                  # rotated by -90 deg vs the sensor
+    got = compose_increment(corrected, before, now)
+    assert got == pytest.approx([0.25, 0.0, 0.1], abs=1e-9)  # 0.25 m ahead, then +0.1 rad
