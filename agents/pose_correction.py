@@ -18,7 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pointnav_env.conventions import FREE, OCCUPIED, GridSpec, local_map_grid, wrap_angle
+from agents.global_map import probs_to_channels
+from pointnav_env.conventions import LOCAL_MAP_RESOLUTION, GridSpec, wrap_angle
 
 
 @dataclass(frozen=True)
@@ -28,8 +29,8 @@ class PoseCorrectionConfig:
     yaw_radius_deg: float = 3.0
     yaw_step_deg: float = 1.0
     max_points: int = 300            # local cells of each class used for the score
-    min_occupied: int = 20           # fewer occupied local cells: nothing to match, keep odometry
-    min_known: int = 100             # fewer matched cells explored in the global map: keep it
+    min_occupied: int = 10           # fewer occupied (5 cm) local cells: nothing to match
+    min_known: int = 50              # fewer local cells the global map knows: keep odometry
     min_gain: float = 0.01           # mean agreement a candidate must add over the prediction
     prior: float = 0.02              # agreement cost of moving to the edge of the window
 
@@ -38,6 +39,29 @@ def _sample(points: np.ndarray, n: int) -> np.ndarray:
     if len(points) <= n:
         return points
     return points[np.linspace(0, len(points) - 1, n).astype(np.int64)]
+
+
+def coarse_points(local_probs: np.ndarray, resolution: float, max_points: int
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """The local map at the global map's ``resolution`` (2 x 2 averages for 5 cm), as the
+    agent-frame centres (P, 2) of its explored cells and their occupancy in [-1, 1]
+    (2 P(occ | explored) - 1), at most ``max_points`` occupied and ``max_points`` free ones.
+    Matching at the global map's own resolution keeps blur the same on both sides."""
+    ch = probs_to_channels(local_probs)                               # (2, 128, 128)
+    f = max(1, int(round(resolution / LOCAL_MAP_RESOLUTION)))
+    n = ch.shape[1] // f
+    occ_e = (ch[0] * ch[1])[: n * f, : n * f].reshape(n, f, n, f).sum(axis=(1, 3))
+    exp_sum = ch[1][: n * f, : n * f].reshape(n, f, n, f).sum(axis=(1, 3))
+    explored, occ = exp_sum / f ** 2, occ_e / np.maximum(exp_sum, 1e-6)
+    r = LOCAL_MAP_RESOLUTION * f
+    rows, cols = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    xy = np.stack([(n - rows - 0.5) * r, (n / 2 - cols - 0.5) * r], axis=-1)
+    known = explored > 0.6
+    v = 2.0 * occ - 1.0
+    occupied, free = known & (v > 0), known & (v <= 0)
+    pts = np.concatenate([_sample(xy[occupied], max_points), _sample(xy[free], max_points)])
+    val = np.concatenate([_sample(v[occupied], max_points), _sample(v[free], max_points)])
+    return pts, val
 
 
 def match_pose(global_map: np.ndarray, grid: GridSpec, local_probs: np.ndarray,
@@ -56,15 +80,9 @@ def match_pose(global_map: np.ndarray, grid: GridSpec, local_probs: np.ndarray,
     """
     cfg = cfg or PoseCorrectionConfig()
     predicted = np.asarray(predicted, np.float64)
-    labels = np.argmax(local_probs, axis=0)
-    agent_xy = local_map_grid(None)
-    occ = _sample(agent_xy[labels == OCCUPIED], cfg.max_points)
-    if len(occ) < cfg.min_occupied:
+    pts, value = coarse_points(local_probs, grid.resolution, cfg.max_points)
+    if int((value > 0).sum()) < cfg.min_occupied:
         return predicted
-    free = _sample(agent_xy[labels == FREE], cfg.max_points)
-    pts = np.concatenate([occ, free])                                   # (P, 2) agent frame
-    sign = np.concatenate([np.ones(len(occ)), -np.ones(len(free))])     # +1 occupied, -1 free
-
     n_yaw = int(round(cfg.yaw_radius_deg / cfg.yaw_step_deg))
     n_xy = int(round(cfg.xy_radius / cfg.xy_step))
     yaws = predicted[2] + np.radians(cfg.yaw_step_deg * np.arange(-n_yaw, n_yaw + 1))
@@ -83,7 +101,7 @@ def match_pose(global_map: np.ndarray, grid: GridSpec, local_probs: np.ndarray,
     # agreement in [-1, 1] per known cell, 0 where the global map knows nothing; a small
     # prior toward the prediction breaks the ties of featureless directions (along a wall)
     n_known = known.sum(axis=-1)                                                  # (Y, S)
-    agree = (known * sign * (2.0 * global_map[0][row, col] - 1.0)).sum(axis=-1)
+    agree = (known * value * (2.0 * global_map[0][row, col] - 1.0)).sum(axis=-1)
     agree = np.where(n_known >= cfg.min_known, agree / np.maximum(n_known, 1), -np.inf)
     offset = (np.hypot(dx, dy)[None, :] / max(cfg.xy_radius, 1e-9)
               + np.abs(np.arange(-n_yaw, n_yaw + 1))[:, None] / max(n_yaw, 1))

@@ -18,6 +18,7 @@ import numpy as np
 from agents.mappers import Mapper, make_mapper
 from agents.navigator import Navigator, NavigatorConfig
 from pointnav_env.episodes import PointNavEpisode
+from pointnav_env.sensors import pose_in_start_frame
 
 FOLLOWER = "follower"
 PPO_AGENT = "ppo"
@@ -81,12 +82,21 @@ def sensors_for(mappers: list[str]) -> list[str]:
     return sorted(need)
 
 
+def _pose_error(env, believed: np.ndarray) -> float:
+    """Distance (m) between an agent's pose estimate and its true pose, in the start frame."""
+    u = env.unwrapped
+    ep, a = u.episode, u.sim.agent
+    true = pose_in_start_frame(a.x, a.y, a.yaw, (ep.start_position[0], ep.start_position[1],
+                                                  ep.start_yaw))
+    return float(np.hypot(*(np.asarray(believed[:2], float) - true[:2])))
+
+
 def run_episode(env, agent, episode: PointNavEpisode, max_steps: int,
                 recorder: Any | None = None) -> dict[str, Any]:
     """Play one episode; returns its record (measures of the last step, steps, timings)."""
     obs, info = env.reset(options={"episode": episode})
     agent.reset()
-    steps, agent_s = 0, []
+    steps, agent_s, pose_error = 0, [], []
     mapper = getattr(agent, "mapper", None)
     done = False
     while not done and steps < max_steps:
@@ -97,6 +107,9 @@ def run_episode(env, agent, episode: PointNavEpisode, max_steps: int,
         if isinstance(mapper, TimedMapper) and len(mapper.seconds) > n_map:
             dt -= mapper.seconds[-1]
         agent_s.append(dt)
+        believed = getattr(getattr(agent, "state", None), "pose", None)
+        if believed is not None:  # the agent's own pose estimate vs the truth, this step (m)
+            pose_error.append(_pose_error(env, believed))
         if recorder is not None:
             recorder.add(obs, agent, env)
         obs, _, done, _, info = env.step(action)
@@ -104,6 +117,8 @@ def run_episode(env, agent, episode: PointNavEpisode, max_steps: int,
     rec = {k: info[k] for k in ("success", "spl", "soft_spl", "distance_to_goal", "path_length",
                                 "collisions", "odometry_error", "odometry_heading_error")
            if k in info}
+    if pose_error:
+        rec["agent_pose_error"] = pose_error[-1]
     rec.update(steps=steps, stopped=bool(done),
                agent_ms_median=1000 * float(np.median(agent_s)) if agent_s else math.nan)
     if isinstance(mapper, TimedMapper) and mapper.seconds:

@@ -45,6 +45,7 @@ def test_a_failing_episode_is_recorded_with_its_reason(tmp_path):
                                                    ("oracle", good.to_dict(), False)], spec, 1)}
     assert "unreachable" in recs["bad"]["error"] and recs["bad"]["success"] == 0.0
     assert recs[good.episode_id]["error"] is None  # the run went on
+    assert recs[good.episode_id]["agent_pose_error"] < 1e-4  # noise-free: its pose is exact
 
 
 def test_unknown_mapper_is_an_error(tmp_path, capsys):

@@ -65,3 +65,37 @@ def test_compose_increment_moves_the_corrected_pose_like_the_sensor():
     corrected = np.array([0.0, 0.0, 0.0])                  # rotated by -90 deg vs the sensor
     got = compose_increment(corrected, before, now)
     assert got == pytest.approx([0.25, 0.0, 0.1], abs=1e-9)  # 0.25 m ahead, then +0.1 rad
+
+
+def _corrected_run(odometry_noise: float, steps: int = 80) -> tuple[float, float]:
+    """(error of the navigator's corrected pose, error of the pose sensor) in m at its last
+    decision, in one seeded episode with the oracle mapper."""
+    from agents.mappers import OracleMapper
+    from agents.navigator import Navigator, NavigatorConfig
+    from pointnav_env.env import IndoPointNavEnv
+    from pointnav_env.sensors import pose_in_start_frame
+
+    env = IndoPointNavEnv(split="val", num_scenes=1, catalog="none", odometry_noise=odometry_noise,
+                          sensors=("local_map", "pose", "pointgoal_with_gps_compass"))
+    obs, _ = env.reset(seed=11)
+    nav = Navigator(OracleMapper(), NavigatorConfig(pose_correction=True))
+    ep = env.episode
+    start = (ep.start_position[0], ep.start_position[1], ep.start_yaw)
+    for _ in range(steps):
+        action = nav.act(obs)                               # its pose estimate for this obs
+        a = env.sim.agent
+        true = pose_in_start_frame(a.x, a.y, a.yaw, start)
+        corrected = float(np.hypot(*(nav.state.pose[:2] - true[:2])))
+        sensor = float(np.hypot(*(obs["pose"][:2] - true[:2])))
+        obs, _, done, _, _ = env.step(action)
+        if done:
+            break
+    env.close()
+    return corrected, sensor
+
+
+def test_pose_correction_keeps_an_exact_pose_and_drifts_less_than_the_sensor():
+    corrected, sensor = _corrected_run(0.0)
+    assert sensor < 1e-5 and corrected <= 0.05               # no noise: (almost) no harm
+    corrected, sensor = _corrected_run(4.0)
+    assert sensor > 0.1 and corrected < sensor               # noise: less drift than odometry
