@@ -22,9 +22,10 @@ from gymnasium import spaces
 from agents.learned_policy import WEIGHTS
 from agents.navigator import NavigatorConfig
 from pointnav_env.measures import STOP
+from pointnav_env.waypoint_env import TO_POINTNAV
 
-#: policy action (0 forward, 1 left, 2 right) -> PointNav action
-MOTIONS = (1, 2, 3)
+#: policy action (0 forward, 1 left, 2 right) -> PointNav action: the waypoint env's table
+MOTIONS = TO_POINTNAV
 STOP_DISTANCE = NavigatorConfig.stop_distance
 
 

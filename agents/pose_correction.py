@@ -119,7 +119,9 @@ def match_pose(global_map: np.ndarray, grid: GridSpec, local_probs: np.ndarray,
 def compose_increment(corrected: np.ndarray, sensed_before: np.ndarray,
                       sensed_now: np.ndarray) -> np.ndarray:
     """Apply the odometry increment ``sensed_before -> sensed_now`` (seen in the agent frame
-    at ``sensed_before``) to ``corrected``: the predicted corrected pose (x, y, yaw)."""
+    at ``sensed_before``) to ``corrected``: the predicted corrected pose (x, y, yaw). In
+    float64: :func:`pointnav_env.sensors.pose_in_start_frame` computes the same increment but
+    returns float32, whose rounding would accumulate over hundreds of steps."""
     x0, y0, t0 = (float(v) for v in sensed_before)
     dx, dy = float(sensed_now[0]) - x0, float(sensed_now[1]) - y0
     fwd = math.cos(t0) * dx + math.sin(t0) * dy

@@ -18,7 +18,7 @@ import numpy as np
 from agents.mappers import Mapper, make_mapper
 from agents.navigator import Navigator, NavigatorConfig
 from pointnav_env.episodes import PointNavEpisode
-from pointnav_env.sensors import pose_in_start_frame
+from pointnav_env.sensors import episode_start, pose_in_start_frame
 
 FOLLOWER = "follower"
 PPO_AGENT = "ppo"
@@ -85,9 +85,8 @@ def sensors_for(mappers: list[str]) -> list[str]:
 def _pose_error(env, believed: np.ndarray) -> float:
     """Distance (m) between an agent's pose estimate and its true pose, in the start frame."""
     u = env.unwrapped
-    ep, a = u.episode, u.sim.agent
-    true = pose_in_start_frame(a.x, a.y, a.yaw, (ep.start_position[0], ep.start_position[1],
-                                                  ep.start_yaw))
+    a = u.sim.agent
+    true = pose_in_start_frame(a.x, a.y, a.yaw, episode_start(u.episode))
     return float(np.hypot(*(np.asarray(believed[:2], float) - true[:2])))
 
 
@@ -96,7 +95,7 @@ def run_episode(env, agent, episode: PointNavEpisode, max_steps: int,
     """Play one episode; returns its record (measures of the last step, steps, timings)."""
     obs, info = env.reset(options={"episode": episode})
     agent.reset()
-    steps, agent_s, pose_error = 0, [], []
+    steps, agent_s, pose_error = 0, [], None
     mapper = getattr(agent, "mapper", None)
     done = False
     while not done and steps < max_steps:
@@ -109,7 +108,7 @@ def run_episode(env, agent, episode: PointNavEpisode, max_steps: int,
         agent_s.append(dt)
         believed = getattr(getattr(agent, "state", None), "pose", None)
         if believed is not None:  # the agent's own pose estimate vs the truth, this step (m)
-            pose_error.append(_pose_error(env, believed))
+            pose_error = _pose_error(env, believed)
         if recorder is not None:
             recorder.add(obs, agent, env)
         obs, _, done, _, info = env.step(action)
@@ -117,8 +116,8 @@ def run_episode(env, agent, episode: PointNavEpisode, max_steps: int,
     rec = {k: info[k] for k in ("success", "spl", "soft_spl", "distance_to_goal", "path_length",
                                 "collisions", "odometry_error", "odometry_heading_error")
            if k in info}
-    if pose_error:
-        rec["agent_pose_error"] = pose_error[-1]
+    if pose_error is not None:
+        rec["agent_pose_error"] = pose_error
     rec.update(steps=steps, stopped=bool(done),
                agent_ms_median=1000 * float(np.median(agent_s)) if agent_s else math.nan)
     if isinstance(mapper, TimedMapper) and mapper.seconds:

@@ -13,7 +13,6 @@ code version).
 from __future__ import annotations
 
 import argparse
-import math
 import shutil
 import sys
 from dataclasses import asdict, dataclass
@@ -24,7 +23,6 @@ import numpy as np
 
 from experiments.cli import add_dataclass_args, config_from_args
 from experiments.ppo_common import TrainingClock, progress_callback, timing
-from pointnav_env.conventions import TURN_ANGLE_DEG
 from pointnav_env.provenance import provenance, write_json
 
 
@@ -84,12 +82,15 @@ def evaluate_policy(choose: Callable[[dict[str, np.ndarray]], int], cfg: LocalPo
 
 
 def heuristic_choice(obs: dict[str, np.ndarray]) -> int:
-    """The navigator's heuristic local policy on a waypoint observation: forward within
-    0.9 x the turn angle of the goal bearing, else turn toward it (waypoint actions)."""
-    bearing = math.atan2(float(obs["goal"][2]), float(obs["goal"][1]))
-    if abs(bearing) <= 0.9 * math.radians(TURN_ANGLE_DEG):
-        return 0
-    return 1 if bearing > 0 else 2
+    """The navigator's heuristic local policy (:class:`agents.local_policy.HeuristicLocalPolicy`)
+    on a waypoint observation, as a waypoint action: the goal is placed in the agent's frame
+    from its distance and bearing."""
+    from agents.local_policy import HeuristicLocalPolicy  # noqa: PLC0415
+    from pointnav_env.waypoint_env import TO_POINTNAV  # noqa: PLC0415
+
+    dist, cos_b, sin_b = (float(v) for v in obs["goal"])
+    action = HeuristicLocalPolicy().act(np.zeros(3), np.array([dist * cos_b, dist * sin_b]), {})
+    return TO_POINTNAV.index(action)
 
 
 def train_local_policy(cfg: LocalPolicyConfig) -> dict[str, Any]:

@@ -86,6 +86,11 @@ def pose_in_start_frame(x: float, y: float, yaw: float, start: tuple[float, floa
     return np.array([c * dx + s * dy, -s * dx + c * dy, wrap_angle(yaw - syaw)], np.float32)
 
 
+def episode_start(episode) -> tuple[float, float, float]:
+    """(x, y, yaw) of an episode's start: the origin of the ``pose`` sensor's frame."""
+    return (episode.start_position[0], episode.start_position[1], episode.start_yaw)
+
+
 class PoseSensor(Sensor):
     uuid = "pose"
 
@@ -96,8 +101,7 @@ class PoseSensor(Sensor):
     def observe(self, sim, episode):
         a = sim.agent
         x, y, yaw = (a.x, a.y, a.yaw) if sim.estimated_pose is None else sim.estimated_pose
-        start = (episode.start_position[0], episode.start_position[1], episode.start_yaw)
-        return pose_in_start_frame(x, y, yaw, start)
+        return pose_in_start_frame(x, y, yaw, episode_start(episode))
 
 
 class LocalMapSensor(Sensor):
