@@ -15,11 +15,11 @@ triangles in two ways that complement each other:
 Layers (heights above the floor, metres):
 
 ``obstacle``
-    geometry in [0.2, 1.5]: what the agent's 1.5 m body bumps into (OccAnt's band).
-``layout_obstacle``
-    geometry in [0.2, 0.35]: what stands on the floor. Surfaces whose underside is higher
-    (table tops, chair seats, shelves) leave the floor beneath them free: the thesis'
-    amodal layout ("under a table top, between its legs, is free").
+    geometry in [0.2, 1.5]: what the agent's 1.5 m body bumps into (OccAnt's band and
+    Habitat's navigability for a 1.5 m agent). It is the one obstacle definition of the
+    project: navigability, collisions and the layout labels all use it, so the floor under
+    a table top, a bed frame or an open-bottomed bookcase is occupied (as in OccAnt's
+    ground truth, which the thesis used).
 ``view_blocking``
     geometry at camera height, [1.05, 1.3]: walls and tall furniture that stop the amodal
     label's visibility rays; low furniture does not.
@@ -41,7 +41,6 @@ import trimesh
 from pointnav_env.conventions import (CAMERA_HEIGHT, FREE, OBSTACLE_MAX_HEIGHT,
                                       OBSTACLE_MIN_HEIGHT, OCCUPIED, UNKNOWN, GridSpec)
 
-LAYOUT_OVERHANG_HEIGHT = 0.35
 FLOOR_TOLERANCE = 0.2
 _SHIFT = 3  # sub-pixel bits for OpenCV drawing
 
@@ -59,7 +58,6 @@ class Band:
 
 
 BODY_BAND = Band(OBSTACLE_MIN_HEIGHT, OBSTACLE_MAX_HEIGHT)
-LAYOUT_BAND = Band(OBSTACLE_MIN_HEIGHT, LAYOUT_OVERHANG_HEIGHT)
 VIEW_BAND = Band(CAMERA_HEIGHT - 0.2, CAMERA_HEIGHT + 0.05)
 
 
@@ -70,7 +68,6 @@ class TopDownMaps:
     grid: GridSpec
     floor: np.ndarray
     obstacle: np.ndarray
-    layout_obstacle: np.ndarray
     view_blocking: np.ndarray
     floor_z: float
 
@@ -81,10 +78,10 @@ class TopDownMaps:
 
     def layout_classes(self) -> np.ndarray:
         """(rows, cols) uint8 in {UNKNOWN, OCCUPIED, FREE}: the true top-down layout
-        (layout band), unknown where there is neither floor nor obstacle."""
+        (occupied = the body band), unknown where there is neither floor nor obstacle."""
         out = np.full(self.grid.shape, UNKNOWN, np.uint8)
-        out[self.floor & ~self.layout_obstacle] = FREE
-        out[self.layout_obstacle] = OCCUPIED
+        out[self.floor & ~self.obstacle] = FREE
+        out[self.obstacle] = OCCUPIED
         return out
 
 
@@ -220,11 +217,10 @@ def compute_topdown(mesh: trimesh.Trimesh, grid: GridSpec, floor_z: float | None
 
     ``floor_z`` defaults to :func:`detect_floor_height`; ``body_height`` is the top of the
     body band (the agent's height, 1.5 m by default). Cost: one multi-hit ray per cell plus
-    the triangles once per band."""
+    the triangles once per band (body and view)."""
     fz = detect_floor_height(mesh) if floor_z is None else float(floor_z)
     hits = cast_columns(mesh, grid)
     body = _band_layer(mesh, grid, hits, fz, Band(BODY_BAND.lo, body_height))
-    layout = _band_layer(mesh, grid, hits, fz, LAYOUT_BAND)
     view = _band_layer(mesh, grid, hits, fz, VIEW_BAND)
     floor_hit = hits.up & (np.abs(hits.z - fz) <= FLOOR_TOLERANCE)
     floor = np.zeros(hits.n_cells, bool)
@@ -232,5 +228,4 @@ def compute_topdown(mesh: trimesh.Trimesh, grid: GridSpec, floor_z: float | None
     floor = floor.reshape(grid.shape)
     max_cells = int(min_free_region_m2 / grid.resolution ** 2)
     body = _fill_small_free(floor & ~body, body, max_cells)
-    layout = _fill_small_free(floor & ~layout, layout, max_cells)
-    return TopDownMaps(grid, floor, body, layout, view, fz)
+    return TopDownMaps(grid, floor, body, view, fz)

@@ -25,15 +25,17 @@ def test_simple_room_loads_z_up_with_floor_at_zero(simple_room_path):
     assert nav.island_list[0].area > 0.95 * nav.navigable_area
 
 
-def test_simple_room_has_its_table_as_legs_and_free_floor_beneath(simple_room_path):
+def test_simple_room_table_occupies_the_floor_beneath_it(simple_room_path):
     scene = load_scene_file(simple_room_path)
     nav = NavMap.from_mesh(scene.combined_mesh(), floor_z=0.0, resolution=0.025)
     layout = nav.topdown.layout_classes()
     # the table top spans x, y in [-0.45, 0.95] with legs at the corners of [-0.08, 0.58]
     r, c = nav.grid.world_to_cell(np.array([0.25, 0.25]))
-    assert layout[r, c] == 2  # free between the legs
+    assert layout[r, c] == 1  # between the legs, under the top: the body band is blocked
     r, c = nav.grid.world_to_cell(np.array([0.5, 0.5]))
     assert layout[r, c] == 1  # a leg
+    r, c = nav.grid.world_to_cell(np.array([0.25, 1.2]))
+    assert layout[r, c] == 2  # beside the top, 0.25 m beyond its edge: free floor
 
 
 def test_simple_room_renders(simple_room_path):

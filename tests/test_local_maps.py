@@ -168,19 +168,21 @@ def test_a_diagonal_one_cell_line_blocks_every_ray():
 
 # --- amodal_local_map ----------------------------------------------------------------------
 
-def test_table_legs_occupied_floor_under_its_top_free():
-    # agent at (1, 4) facing +X; a 0.8 x 1.2 m table centred 1 m ahead
+def test_table_occupies_the_floor_under_its_top_and_hides_nothing():
+    # agent at (1, 4) facing +X; a 0.8 x 1.2 m table centred 1 m ahead: its top spans
+    # forward 0.6-1.4 m, left -0.6-0.6 m
     maps = _maps([_floor(), *_table(2.0, 4.0, w=0.8, d=1.2)])
     local = _amodal(maps, (1.0, 4.0, 0.0))
     for fwd in (0.625, 1.375):  # leg centres: 0.375 m before / after the table's centre
         for left in (-0.575, 0.575):
             assert local[_cell(fwd, left)] == OCCUPIED
     for fwd, left in [(1.0, 0.0), (0.8, 0.3), (1.2, -0.3), (0.7, -0.45)]:
-        assert local[_cell(fwd, left)] == FREE  # under the top, between the legs
+        assert local[_cell(fwd, left)] == OCCUPIED  # under the top: the agent's body hits it
+    assert local[_cell(0.5, 0.0)] == FREE  # in front of the table
     assert local[_cell(2.5, 0.0)] == FREE  # beyond the table: the table hides nothing
-    legs = [_cell(f, l) for f in (0.625, 1.375) for l in (-0.575, 0.575)]
-    for r, c in np.argwhere(local == OCCUPIED):  # nothing else is occupied
-        assert min(max(abs(r - lr), abs(c - lc)) for lr, lc in legs) <= 2
+    for r, c in np.argwhere(local == OCCUPIED):  # nothing but the table is occupied
+        f, l = (N - r - 0.5) * 0.025, (N / 2 - c - 0.5) * 0.025
+        assert 0.6 - 0.05 <= f <= 1.4 + 0.05 and abs(l) <= 0.6 + 0.05
 
 
 @pytest.fixture(scope="module")

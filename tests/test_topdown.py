@@ -36,7 +36,7 @@ def _at(layer, grid, x, y):
     return layer[r, c]
 
 
-def test_table_legs_occupied_floor_under_top_free():
+def test_table_legs_and_floor_under_the_top_occupied():
     maps, grid = _maps([_floor(), *_table(3.0, 3.0)])
     layout = maps.layout_classes()
     # legs at the corners (0.575 / 0.375 from the centre) are occupied in every layer
@@ -45,11 +45,14 @@ def test_table_legs_occupied_floor_under_top_free():
             x, y = 3.0 + sx * 0.575, 3.0 + sy * 0.375
             assert _at(layout, grid, x, y) == OCCUPIED
             assert _at(maps.obstacle, grid, x, y)
-    # under the top, between the legs: free in the layout (amodal convention) ...
+    # under the top, between the legs: the 1.5 m body band sees the top at 0.75 m, so the
+    # floor there is occupied in the layout too (OccAnt's ground truth; one definition)
     for x, y in [(3.0, 3.0), (2.6, 2.8), (3.4, 3.2)]:
-        assert _at(layout, grid, x, y) == FREE
-        # ... but the 1.5 m body band sees the top at 0.75 m
+        assert _at(layout, grid, x, y) == OCCUPIED
         assert _at(maps.obstacle, grid, x, y)
+    # the table top spans 3.0 +- 0.6 by 3.0 +- 0.4: just outside it the floor is free
+    for x, y in [(3.0 + 0.65, 3.0), (3.0, 3.0 - 0.45)]:
+        assert _at(layout, grid, x, y) == FREE
     # a table is low: it does not block the view
     assert not maps.view_blocking.any()
     # open floor away from the table is free in every layer
@@ -84,6 +87,7 @@ def test_overhead_geometry_does_not_block():
     maps, grid = _maps([_floor(), shelf])
     assert not _at(maps.obstacle, grid, 1.5, 1.5)
     assert _at(maps.free, grid, 1.5, 1.5)
+    assert _at(maps.layout_classes(), grid, 1.5, 1.5) == FREE
 
 
 def test_floor_height_detection_and_no_floor_error():
