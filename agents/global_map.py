@@ -15,17 +15,20 @@ Local maps
     :func:`probs_to_channels`.
 
 Registration (:func:`register`)
-    The local map is warped into the window of the global map it covers with one bilinear
-    ``cv2.warpAffine`` per quantity, using the local -> grid affine
-    :func:`pointnav_env.local_maps.egocentric_crop_matrix`. When the global cells are an
-    integer multiple of the local ones (0.05 / 0.025 = 2) the local map is first area-averaged
-    to the global resolution (exact: each global-resolution local cell is the mean of a 2 x 2
-    block) so that the bilinear warp does not alias thin structures away.
-    Warping works on the *joint* probabilities ``P(occupied) = P(occ | exp) * P(exp)`` and
-    ``P(explored)`` together with a warped validity mask, and normalises by it, so the edge of
-    the local footprint is neither diluted toward "unexplored" nor toward "free". Only global
-    cells whose warped validity exceeds :data:`VALID_MIN` (about: the cell centre lies inside the
-    local footprint) are candidates for an update; every other cell keeps its value.
+    Every local cell centre is mapped into the global grid with the pose (the local -> grid
+    affine :func:`pointnav_env.local_maps.egocentric_crop_matrix`) and splatted into the
+    global cell that contains it. The local map is at least twice as fine as the global one
+    (0.025 m into 0.05 m: about 4 samples per global cell at any rotation; coarser local maps
+    are first upsampled by repetition until it is), so every global cell of the footprint
+    receives samples. Per global cell, ``P(explored)`` is the mean of its samples and the
+    joint ``P(occupied) = P(occ | exp) * P(exp)`` their **maximum**: an obstacle one local cell
+    wide (a table leg, 2.5 cm) keeps its full occupancy in the global cell it falls in, where
+    area averaging and a bilinear warp would spread it below the planner's threshold.
+    ``P(occ | exp)`` is then ``max P(occupied) / mean P(explored)`` (clipped to 1), so the
+    edge of the local footprint is neither diluted toward "unexplored" nor toward "free".
+    Only global cells that received at least :data:`MIN_SAMPLES` samples (about half of the
+    cell lies inside the footprint) are candidates for an update; every other cell keeps
+    its value.
 
 Aggregation
     ``"average"`` (OccAnt's default): where the registered P(explored) > ``threshold``, a global
@@ -39,9 +42,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Literal
 
-import cv2
 import numpy as np
 
 from pointnav_env.conventions import (GLOBAL_MAP_RESOLUTION, LOCAL_MAP_RESOLUTION,
@@ -51,8 +54,10 @@ from pointnav_env.local_maps import egocentric_crop_matrix
 Aggregation = Literal["average", "max"]
 Pose = tuple[float, float, float]
 
-VALID_MIN: float = 0.5
-"""Warped validity above which a global cell counts as covered by the local map."""
+MIN_SAMPLES: int = 2
+"""Local-cell samples a global cell needs to count as covered (4 when fully inside)."""
+SAMPLES_PER_SIDE: int = 2
+"""Local cells per global cell side that registration works with (upsampling if fewer)."""
 _EPS: float = 1e-6
 
 
@@ -101,15 +106,11 @@ def new_global_map(cfg: GlobalMapConfig) -> np.ndarray:
     return np.zeros((2, cfg.size, cfg.size), dtype=np.float32)
 
 
-def _local_grid_params(cfg: GlobalMapConfig, local_size: int) -> tuple[int, int, float]:
-    """``(factor, size, resolution)`` of the local map as warped: ``factor`` local cells per
-    side are area-averaged into one when the global cell is an integer multiple of the local
-    one (and ``local_size`` divides), else 1 (warp the local map as is)."""
+def _supersampling(cfg: GlobalMapConfig) -> int:
+    """Repetition factor that makes the local cells at most 1 / ``SAMPLES_PER_SIDE`` of a
+    global cell (1 for 0.025 m local cells in a 0.05 m map)."""
     ratio = cfg.resolution / cfg.local_resolution
-    factor = round(ratio)
-    if factor >= 2 and abs(ratio - factor) < 1e-9 and local_size % factor == 0:
-        return factor, local_size // factor, cfg.local_resolution * factor
-    return 1, local_size, cfg.local_resolution
+    return max(1, math.ceil(SAMPLES_PER_SIDE / ratio - 1e-9))
 
 
 def _footprint_window(m: np.ndarray, size: int, shape: tuple[int, int]
@@ -172,24 +173,26 @@ def _check_global(global_map: np.ndarray, cfg: GlobalMapConfig | None) -> None:
 
 # --- registration ---------------------------------------------------------------------------
 
-def _downsample(layers: np.ndarray, factor: int) -> np.ndarray:
-    """Area-average (k, n, n) float32 by ``factor`` per side -> (k, n/f, n/f)."""
-    if factor == 1:
-        return layers
-    k, n = layers.shape[0], layers.shape[1] // factor
-    return layers.reshape(k, n, factor, n, factor).mean(axis=(2, 4), dtype=np.float32)
-
-
-def _warp(src: np.ndarray, inv: np.ndarray, dsize: tuple[int, int]) -> np.ndarray:
-    """Bilinear warp of a float32 (h, w[, k]) image by the dst -> src affine ``inv``; zeros
-    outside."""
-    return cv2.warpAffine(src, inv, dsize, flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                          borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
+def _splat(joint_occ: np.ndarray, explored: np.ndarray, rows: np.ndarray, cols: np.ndarray,
+           shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-cell (max of ``joint_occ``, mean of ``explored``, sample count) of flat samples
+    that land in cells (``rows``, ``cols``) of a ``shape`` window (samples outside are
+    dropped). Returns three float32 / int64 (h, w) arrays; cells without samples are 0."""
+    h, w = shape
+    inside = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
+    flat = rows[inside] * w + cols[inside]
+    occ, exp = joint_occ[inside], explored[inside]
+    count = np.bincount(flat, minlength=h * w)
+    exp_mean = np.bincount(flat, weights=exp, minlength=h * w) / np.maximum(count, 1)
+    occ_max = np.zeros(h * w, np.float32)
+    np.maximum.at(occ_max, flat, occ.astype(np.float32, copy=False))  # unbuffered max
+    return (occ_max.reshape(shape), exp_mean.reshape(shape).astype(np.float32),
+            count.reshape(shape))
 
 
 def register_window(local_channels: np.ndarray, pose: Pose, cfg: GlobalMapConfig
                     ) -> tuple[tuple[int, int, int, int], np.ndarray, np.ndarray] | None:
-    """Warp a local map into the global window it covers.
+    """Splat a local map into the global window it covers (see the module docstring).
 
     Args:
         local_channels: (2, n, n) float ``[P(occ | exp), P(exp)]`` in the egocentric local
@@ -198,35 +201,39 @@ def register_window(local_channels: np.ndarray, pose: Pose, cfg: GlobalMapConfig
         cfg: the global map's config.
 
     Returns:
-        ``((r0, r1, c0, c1), channels, valid)``: the half-open global window, the registered
-        (2, r1 - r0, c1 - c0) float32 channels (normalised by the warped validity), and the
-        bool (r1 - r0, c1 - c0) mask of covered cells; None when the local map misses the grid.
+        ``((r0, r1, c0, c1), channels, covered)``: the half-open global window, the
+        registered (2, r1 - r0, c1 - c0) float32 ``[P(occ | exp), P(exp)]`` (zeros where not
+        covered), and the bool (r1 - r0, c1 - c0) mask of covered cells; None when the local
+        map misses the grid.
     """
     loc = _check_local(local_channels)
-    factor, n, res = _local_grid_params(cfg, loc.shape[1])
-    joint = _downsample(np.stack([loc[0] * loc[1], loc[1], np.ones_like(loc[1])]), factor)
+    k = _supersampling(cfg)
+    if k > 1:
+        loc = loc.repeat(k, axis=1).repeat(k, axis=2)
+    n, res = loc.shape[1], cfg.local_resolution / k
     grid = global_grid(cfg)
     m = egocentric_crop_matrix(grid, pose, size=n, resolution=res)
     win = _footprint_window(m, n, grid.shape)
     if win is None:
         return None
     r0, r1, c0, c1 = win
-    m_win = m - np.array([[0.0, 0.0, c0], [0.0, 0.0, r0]])
-    inv = cv2.invertAffineTransform(m_win)
-    dsize = (c1 - c0, r1 - r0)
-    warped = _warp(np.ascontiguousarray(joint.transpose(1, 2, 0)), inv, dsize)
-    return (win, *_normalise(warped))
+    uv = _pixel_centres(n) @ m.T  # (n * n, 2) [col, row] grid pixels, centres at integers
+    cols = np.rint(uv[:, 0]).astype(np.int64) - c0
+    rows = np.rint(uv[:, 1]).astype(np.int64) - r0
+    explored = loc[1].reshape(-1)
+    occ_max, exp_mean, count = _splat(loc[0].reshape(-1) * explored, explored, rows, cols,
+                                      (r1 - r0, c1 - c0))
+    covered = count >= MIN_SAMPLES
+    occ = np.clip(occ_max / np.maximum(exp_mean, _EPS), 0.0, 1.0)
+    channels = np.stack([np.where(covered, occ, 0.0), np.where(covered, exp_mean, 0.0)])
+    return win, channels.astype(np.float32, copy=False), covered
 
 
-def _normalise(warped: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Warped (h, w, 3) ``[P(occ), P(exp), valid]`` -> ((2, h, w) float32 ``[P(occ | exp),
-    P(exp)]``, bool (h, w) covered), dividing out the validity; zeros where not covered."""
-    occ, exp, valid = warped[..., 0], warped[..., 1], warped[..., 2]
-    covered = valid > VALID_MIN
-    exp_n = np.clip(exp / np.maximum(valid, _EPS), 0.0, 1.0)
-    occ_n = np.clip(occ / np.maximum(exp, _EPS), 0.0, 1.0)
-    channels = np.stack([np.where(covered, occ_n, 0.0), np.where(covered, exp_n, 0.0)])
-    return channels.astype(np.float32, copy=False), covered
+@lru_cache(maxsize=4)
+def _pixel_centres(n: int) -> np.ndarray:
+    """(n * n, 3) float64 homogeneous local pixel coordinates [col, row, 1], row-major."""
+    r, c = np.mgrid[:n, :n]
+    return np.column_stack([c.ravel(), r.ravel(), np.ones(n * n)]).astype(np.float64)
 
 
 def aggregate(old: np.ndarray, new: np.ndarray, covered: np.ndarray, cfg: GlobalMapConfig

@@ -81,16 +81,34 @@ def test_blobs_land_where_hand_geometry_says(pose, ahead, left) -> None:
         np.testing.assert_allclose(occupancy_centroid(out, (r - half, r + half + 1,
                                                             c - half, c + half + 1)),
                                    (x, y), atol=1e-3)
-    # The 0.2 m blob's edges lie on global cell centres: bilinear gives 1 inside, 1/2 on the
-    # edges, 1/4 on the corners, 0 beyond (the agent's own cell is a cell centre).
+    # The 0.2 m blob's edges lie on global cell centres: its outermost local cells fall in
+    # the edge cells, which keep full occupancy (max), so a 5 x 5 square is occupied and
+    # nothing beyond it
     r, c = cell_of(ahead[0] + 1e-9, ahead[1] + 1e-9)
-    edge = np.array([0.5, 1.0, 1.0, 1.0, 0.5])
     expected = np.zeros((7, 7))
-    expected[1:6, 1:6] = np.outer(edge, edge)
-    np.testing.assert_allclose(out[0, r - 3:r + 4, c - 3:c + 4], expected, atol=2e-3)
-    assert out[0].sum() == pytest.approx(16 + 4, abs=1e-2)  # mass: 0.04 m^2 + 0.01 m^2
+    expected[1:6, 1:6] = 1.0
+    np.testing.assert_allclose(out[0, r - 3:r + 4, c - 3:c + 4], expected, atol=1e-6)
     obstacles = planning_obstacles(out, CFG)
-    assert obstacles[r - 1:r + 2, c - 1:c + 2].all() and obstacles.sum() == 9 + 1
+    assert obstacles[r - 2:r + 3, c - 2:c + 3].all()
+    assert 4 <= obstacles.sum() - 25 <= 9  # the 0.1 m blob: 2 x 2 cells, up to 3 x 3 rotated
+
+
+def test_one_cell_legs_survive_registration() -> None:
+    """A local map of isolated 0.025 m obstacles (table legs) on free floor: at any pose each
+    leg makes its global cell a planning obstacle, and nothing else is one."""
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        pose = (float(rng.uniform(-2, 2)), float(rng.uniform(-2, 2)), float(rng.uniform(-np.pi, np.pi)))
+        loc = np.zeros((2, 128, 128), np.float32)
+        loc[1] = 1.0
+        legs = np.stack([rng.integers(10, 118, 12), rng.integers(10, 118, 12)], -1)
+        loc[0, legs[:, 0], legs[:, 1]] = 1.0
+        out = register(new_global_map(CFG), loc, pose, CFG)
+        obstacles = planning_obstacles(out, CFG)
+        leg_cells = GRID.world_to_cell(local_map_grid(pose)[legs[:, 0], legs[:, 1]])
+        expected = np.zeros_like(obstacles)
+        expected[leg_cells[:, 0], leg_cells[:, 1]] = True
+        np.testing.assert_array_equal(obstacles, expected)
 
 
 @pytest.mark.parametrize("yaw", [0.0, math.pi / 2, math.pi, -math.pi / 2])
