@@ -5,14 +5,19 @@ the allocentric global map (the episode's start frame, 961 x 961 at 0.05 m) with
 sensor, A* plans on the planning map toward the goal, a local goal 0.25 m along the path is
 chosen and the local policy steers to it.
 
-Rules: 3 initial in-place turns; STOP when the estimated goal is within 0.15 m (OccAnt: 0.2;
-see ``NavigatorConfig.stop_distance``); replan every
-25 steps, when the local goal is reached or becomes occupied, or after a collision; a
-forward step that moved less than 0.7 x its length marks a collision patch ahead (2 cells
-long, 1 wide, 2 wider per further consecutive collision, up to 9); when planning fails, the
-local goal is a free explored cell within 0.5 m, at random among the 10 closest to the goal
-(here: among those the planning map lets it reach; when there is none, the collision marks
-are cleared once, since the agent has boxed itself in).
+Rules (OccAnt's navigator, REFERENCE section 5, with the details it leaves open chosen on
+``train`` houses; README "The agent"): 3 initial in-place turns; STOP when the estimated goal
+is within 0.15 m (OccAnt: 0.2; see ``NavigatorConfig.stop_distance``); replan every 25 steps,
+when the local goal is reached, or when the local goal or the path just ahead stops being
+traversable (a collision does not force a replan by itself). Collisions as in OccAnt: every
+forward step updates the patch width (1 after a step that moved at least a cell, 2 wider, up
+to 9, after one that moved less); a step shorter than 0.7 x its length marks a patch 2 cells
+deep just ahead of the body; patches stay for the whole episode and block the planning map
+everywhere, the goal square included. When planning fails, a recovery goal (a reachable
+free explored cell 0.2-0.5 m away, at random among the 10 closest to the goal) is chosen at
+most every 10 steps. A stuck detector (6 collisions within 20 steps) escapes to a recovery
+goal behind the collided heading. An agent boxed in by its own marks (no plan, no recovery
+goal) forgets the marks older than ``forget_after`` steps.
 
 Observations read: ``pose`` (x, y, yaw in the start frame; noisy odometry in the noisy
 setting), ``pointgoal_with_gps_compass`` (rho, phi; read at the first step only, so the goal
@@ -21,8 +26,10 @@ is then tracked with the pose, as with a point goal given once) and whatever the
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -38,6 +45,8 @@ from pointnav_env.measures import STOP
 
 @dataclass(frozen=True)
 class NavigatorConfig:
+    """The navigator's rules; defaults chosen on ``train`` houses (README, "The agent")."""
+
     forward_step: float = FORWARD_STEP       # m, the env's
     turn_angle_deg: float = TURN_ANGLE_DEG   # the env's
     # m, STOP when the goal estimate is this close: 0.2 m in OccAnt, less a margin because the
@@ -50,8 +59,13 @@ class NavigatorConfig:
     reach_distance: float = 0.15             # m, the local goal counts as reached
     collision_ratio: float = 0.7             # a forward step shorter than this x step collided
     collision_length: int = 2                # cells
-    collision_width_step: int = 2            # cells wider per consecutive collision
+    collision_width_step: int = 2            # cells wider per forward step that moved < a cell
     collision_width_max: int = 9
+    collision_moved_cell: float = 0.05       # m, "moved less than a cell" (OccAnt)
+    recovery_every: int = 10                 # steps between recovery goals
+    stuck_collisions: int = 6                # this many collisions ...
+    stuck_window: int = 20                   # ... within this many steps: escape
+    forget_after: int = 30                   # steps; boxed in: forget older collision marks
     agent_radius: float = 0.1                # m, for the visited mask and the patch offset
     map: GlobalMapConfig = field(default_factory=GlobalMapConfig)
     plan: PlanConfig = field(default_factory=PlanConfig)
@@ -76,9 +90,16 @@ class NavigatorState:
     local_goal: np.ndarray | None = None     # (2,) m, start frame
     path: np.ndarray | None = None           # (K, 2) cells of the last plan
     steps_since_plan: int = 0
-    collision_width: int = 0                 # 0: no consecutive collision yet
+    collision_width: int = 1                 # OccAnt's patch width, cells
     replan: bool = True
     plan_failures: int = 0
+    mode: str = "plan"                       # plan | recovery | escape: what set the local goal
+    mode_until: int = 0                      # step until which a recovery / escape goal holds
+    last_recovery: int = -10 ** 9            # step of the last recovery goal
+    collided: bool = False                   # the last forward step collided
+    collision_steps: list[int] = field(default_factory=list)  # steps of recent collisions
+    patches: list[tuple[int, np.ndarray]] = field(default_factory=list)  # (step, (K, 2) cells)
+    escapes: int = 0
     last_local_map: np.ndarray | None = None  # (3, 128, 128) the mapper's last prediction
 
 
@@ -163,46 +184,131 @@ class Navigator:
 
     # --- collisions -----------------------------------------------------------------------
     def _check_collision(self, pose: np.ndarray, sensed: np.ndarray) -> None:
-        """A forward step the sensor saw as short marks a patch ahead of ``pose``."""
+        """After a forward step: update the patch width from how far the sensor saw it move,
+        and mark a patch ahead of ``pose`` when it moved less than ``collision_ratio`` x the
+        step (OccAnt)."""
         st, cfg = self.state, self.config
+        st.collided = False
         if st.last_action != MOVE_FORWARD or st.pose is None:
             return
         moved = float(np.hypot(*(sensed[:2] - st.sensed_pose[:2])))
-        if moved >= cfg.collision_ratio * cfg.forward_step:
-            st.collision_width = 0
-            return
-        st.collision_width = (1 if st.collision_width == 0 else
+        st.collision_width = (1 if moved >= cfg.collision_moved_cell else
                               min(cfg.collision_width_max, st.collision_width + cfg.collision_width_step))
-        mark_collision_patch(st.collisions, self.grid, pose, st.collision_width,
-                             cfg.collision_length, cfg.agent_radius)
-        st.replan = True
+        if moved >= cfg.collision_ratio * cfg.forward_step:
+            return
+        st.collided = True
+        cells = collision_patch_cells(self.grid, pose, st.collision_width, cfg.collision_length,
+                                      cfg.agent_radius)
+        st.collisions[cells[:, 0], cells[:, 1]] = True
+        st.patches.append((st.step, cells))
+        st.collision_steps = [s for s in st.collision_steps if s > st.step - cfg.stuck_window]
+        st.collision_steps.append(st.step)
+
+    def _forget_old_collisions(self) -> bool:
+        """Clear the collision marks older than ``forget_after`` steps; whether any went."""
+        st = self.state
+        keep = [(s, c) for s, c in st.patches if s > st.step - self.config.forget_after]
+        if len(keep) == len(st.patches):
+            return False
+        st.patches = keep
+        st.collisions[:] = False
+        for _, cells in keep:
+            st.collisions[cells[:, 0], cells[:, 1]] = True
+        return True
 
     # --- planning -------------------------------------------------------------------------
     def _needs_plan(self, pose: np.ndarray) -> bool:
         st, cfg = self.state, self.config
-        if st.replan or st.local_goal is None or st.steps_since_plan >= cfg.replan_every:
+        if st.local_goal is None or st.replan:
             return True
-        if np.hypot(*(st.local_goal - pose[:2])) < cfg.reach_distance:
+        reached = np.hypot(*(st.local_goal - pose[:2])) < cfg.reach_distance
+        if st.mode != "plan":  # a recovery / escape goal holds until reached or expired
+            return bool(reached or st.step >= st.mode_until)
+        if st.steps_since_plan >= cfg.replan_every or reached:
             return True
-        return self.planner.is_blocked(st, st.local_goal)
+        if self.planner.is_blocked(st, st.local_goal):
+            return True
+        return bool(st.collided and st.path is not None
+                    and self.planner.path_blocked(st, st.path, pose[:2]))
 
     def _plan(self, pose: np.ndarray) -> None:
-        st = self.state
+        st, cfg = self.state, self.config
         st.replan, st.steps_since_plan = False, 0
+        if len(st.collision_steps) >= cfg.stuck_collisions:  # stuck: back away
+            st.collision_steps = []
+            escape = self.planner.recovery_goal(st, pose[:2], st.goal_xy, self.rng,
+                                                away_from=float(pose[2]))
+            if escape is not None:
+                self._hold(escape, "escape")
+                st.escapes += 1
+                return
         path = self.planner.plan(st, pose[:2], st.goal_xy)
-        st.path = path
         if path is not None:
-            st.local_goal = self.planner.local_goal(path, pose[:2], self.config.local_goal_distance,
+            st.path, st.mode = path, "plan"
+            st.local_goal = self.planner.local_goal(path, pose[:2], cfg.local_goal_distance,
                                                     st.goal_xy)
             return
         st.plan_failures += 1
+        if st.step - st.last_recovery < cfg.recovery_every and st.local_goal is not None:
+            return  # keep heading for the last goal until a new recovery goal is due
         recovery = self.planner.recovery_goal(st, pose[:2], st.goal_xy, self.rng)
-        if recovery is None and st.collisions.any():
-            # boxed in by its own collision marks: forget them (our addition; OccAnt has no
-            # rule for this) and try again
-            st.collisions[:] = False
+        if recovery is None and self._forget_old_collisions():
+            # boxed in by its own collision marks (our addition; OccAnt has no rule for this)
             recovery = self.planner.recovery_goal(st, pose[:2], st.goal_xy, self.rng)
-        st.local_goal, st.path = recovery if recovery is not None else (None, None)
+        if recovery is None:
+            st.local_goal, st.path = None, None
+            return
+        st.last_recovery = st.step
+        self._hold(recovery, "recovery")
+
+    def _hold(self, target: tuple[np.ndarray, np.ndarray], mode: str) -> None:
+        """Steer to a recovery / escape goal for up to ``recovery_every`` steps."""
+        st = self.state
+        st.local_goal, st.path = target
+        st.mode, st.mode_until = mode, st.step + self.config.recovery_every
+
+
+def navigator_config(overrides: dict[str, Any] | None = None) -> NavigatorConfig:
+    """A :class:`NavigatorConfig` with ``overrides`` applied: flat keys for its own fields
+    (``{"stop_distance": 0.2}``), dotted keys for the nested ones (``{"plan.dilate_cells": 2,
+    "map.aggregation": "max"}``). String values are converted to the field's type, so the
+    pairs of a command line (``--nav plan.dilate_cells=2``) can be passed as they are."""
+    top: dict[str, Any] = {}
+    nested: dict[str, dict[str, Any]] = {}
+    for key, value in (overrides or {}).items():
+        head, _, rest = key.partition(".")
+        if rest:
+            nested.setdefault(head, {})[rest] = value
+        else:
+            top[key] = value
+    base = NavigatorConfig()
+    fields = {f.name: f for f in dataclasses.fields(NavigatorConfig)}
+    for name, sub in nested.items():
+        if name not in fields or not dataclasses.is_dataclass(getattr(base, name)):
+            raise ValueError(f"unknown navigator setting {name!r}.*; nested settings: "
+                             + ", ".join(f for f in fields if dataclasses.is_dataclass(getattr(base, f))))
+        top[name] = _replace_typed(getattr(base, name), sub)
+    return _replace_typed(base, top)
+
+
+def _replace_typed(obj: Any, values: dict[str, Any]) -> Any:
+    """``dataclasses.replace`` converting strings to the current values' types."""
+    names = {f.name for f in dataclasses.fields(obj)}
+    out = {}
+    for key, value in values.items():
+        if key not in names:
+            raise ValueError(f"unknown setting {key!r} of {type(obj).__name__}; valid: "
+                             + ", ".join(sorted(names)))
+        current = getattr(obj, key)
+        if isinstance(value, str) and not isinstance(current, str):
+            if isinstance(current, bool):
+                if value.lower() not in ("true", "false", "1", "0"):
+                    raise ValueError(f"{key} must be true or false, got {value!r}")
+                value = value.lower() in ("true", "1")
+            else:
+                value = type(current)(value)
+        out[key] = value
+    return dataclasses.replace(obj, **out)
 
 
 def goal_from_observation(pose: np.ndarray, pointgoal: np.ndarray) -> np.ndarray:
@@ -213,10 +319,11 @@ def goal_from_observation(pose: np.ndarray, pointgoal: np.ndarray) -> np.ndarray
     return np.array([pose[0] + rho * math.cos(a), pose[1] + rho * math.sin(a)])
 
 
-def mark_collision_patch(collisions: np.ndarray, grid, pose: np.ndarray, width: int,
-                         length: int, agent_radius: float) -> None:
-    """Mark ``length`` x ``width`` cells just ahead of the agent (centred on its heading,
-    the first one cell beyond its radius) as collision cells, in place."""
+def collision_patch_cells(grid, pose: np.ndarray, width: int, length: int,
+                          agent_radius: float) -> np.ndarray:
+    """(K, 2) global cells of a ``length`` x ``width`` collision patch just ahead of the
+    agent at ``pose`` (centred on its heading, the first row one cell beyond its radius),
+    clipped to the grid."""
     r = grid.resolution
     x, y, yaw = (float(v) for v in pose)
     c, s = math.cos(yaw), math.sin(yaw)
@@ -225,6 +332,11 @@ def mark_collision_patch(collisions: np.ndarray, grid, pose: np.ndarray, width: 
     f, l = np.meshgrid(fwd, lat, indexing="ij")
     pts = np.stack([x + c * f - s * l, y + s * f + c * l], -1).reshape(-1, 2)
     cells = grid.world_to_cell(pts)
-    inside = grid.contains(cells)
-    collisions[cells[inside, 0], cells[inside, 1]] = True
+    return cells[grid.contains(cells)]
 
+
+def mark_collision_patch(collisions: np.ndarray, grid, pose: np.ndarray, width: int,
+                         length: int, agent_radius: float) -> None:
+    """Mark :func:`collision_patch_cells` in the bool ``collisions`` grid, in place."""
+    cells = collision_patch_cells(grid, pose, width, length, agent_radius)
+    collisions[cells[:, 0], cells[:, 1]] = True

@@ -86,25 +86,30 @@ def goal_square(shape: tuple[int, int], goal_cell: Cell, half_size: int) -> tupl
 def build_planning_map(obstacles: np.ndarray, visited: np.ndarray | None = None,
                        collisions: np.ndarray | None = None, goal_cell: Cell | None = None,
                        goal_free_radius_cells: int = GOAL_FREE_RADIUS_CELLS,
-                       dilate_cells: int = 1) -> np.ndarray:
+                       dilate_cells: int = 1, goal_clear_radius_cells: int = 0) -> np.ndarray:
     """The traversable map A* plans on (REFERENCE section 5), rules applied in this order,
     later ones winning:
 
     1. only ``obstacles`` block (unknown counts as free), grown by ``dilate_cells``
-       (a disk; 1 by default: cell centres on the path stay >= 1.5 cells = 0.075 m from an
-       obstacle cell's centre; 2 would cover the whole 0.1 m agent radius but closes gaps
-       narrower than 5 cells = 0.25 m, which mapper noise makes common);
-    2. ``visited`` cells are forced free (the agent stood there);
-    3. ``collisions`` cells are forced occupied (not dilated: they are already patches);
-    4. the square of half-size ``goal_free_radius_cells`` around ``goal_cell`` is forced free
-       (2 cells: 0.25 m at 0.05 m per cell).
+       (a disk: with 3 cells at 0.05 m, path cell centres keep >= 0.2 m from an obstacle
+       cell's centre, i.e. the 0.1 m body radius plus the half cells of both);
+    2. within ``goal_clear_radius_cells`` of ``goal_cell`` (a square; OccAnt's 11 x 11 with
+       5) the dilation is lifted, so a goal close to a wall stays reachable;
+    3. the square of half-size ``goal_free_radius_cells`` around ``goal_cell`` is forced free
+       (2 cells: 0.25 m at 0.05 m per cell), mapped obstacles included;
+    4. ``collisions`` cells are forced occupied (a collision is evidence that no map
+       overrides, not even the goal square);
+    5. ``visited`` cells are forced free: the agent's body stood there, so its centre fits
+       (as in ANS / OccAnt, where the visited map wins over the collision map); this keeps
+       the way back open when collision marks close a dead end.
 
     Args:
-        obstacles: bool (H, W) obstacle cells (e.g. ``global_map.planning_obstacles``).
+        obstacles: bool (H, W) obstacle cells (e.g. ``planning.obstacle_mask``).
         visited, collisions: bool (H, W) or None.
-        goal_cell: ``(row, col)`` or None (no goal square).
-        goal_free_radius_cells: half-size of the goal square, cells.
+        goal_cell: ``(row, col)`` or None (no goal squares).
+        goal_free_radius_cells: half-size of the forced-free goal square, cells.
         dilate_cells: obstacle dilation radius, cells (0: none).
+        goal_clear_radius_cells: half-size of the square without dilation, cells (0: none).
 
     Returns:
         bool (H, W): True where the agent may go.
@@ -112,15 +117,19 @@ def build_planning_map(obstacles: np.ndarray, visited: np.ndarray | None = None,
     obs = np.asarray(obstacles)
     if obs.ndim != 2:
         raise ValueError(f"obstacles must be a 2-D bool grid, got shape {obs.shape}")
-    traversable = ~dilate(obs.astype(bool, copy=False), dilate_cells)
+    obs = obs.astype(bool, copy=False)
+    traversable = ~dilate(obs, dilate_cells)
     vis = _check_mask("visited", visited, obs.shape)
     col = _check_mask("collisions", collisions, obs.shape)
-    if vis is not None:
-        traversable[vis] = True
-    if col is not None:
-        traversable[col] = False
+    if goal_cell is not None and goal_clear_radius_cells > 0:
+        square = goal_square(obs.shape, goal_cell, goal_clear_radius_cells)
+        traversable[square] = ~obs[square]
     if goal_cell is not None:
         traversable[goal_square(obs.shape, goal_cell, goal_free_radius_cells)] = True
+    if col is not None:
+        traversable[col] = False
+    if vis is not None:
+        traversable[vis] = True
     return traversable
 
 

@@ -32,7 +32,7 @@ import numpy as np
 from tqdm import tqdm
 
 from agents.mappers import MAPPERS, make_mapper
-from agents.navigator import NavigatorConfig
+from agents.navigator import NavigatorConfig, navigator_config
 from experiments.pointnav_runner import FOLLOWER, PPO_AGENT, RunSpec, run_tasks, sensors_for
 from experiments.report import write_table
 from pointnav_env.episodes import generate_split_episodes, load_episodes, save_episodes
@@ -60,6 +60,8 @@ class PointNavConfig:
     odometry_noise: float = 0.0          # the pose sensor's multiplier (--noise unless given)
     local_goal_distance: float = NavigatorConfig.local_goal_distance  # m along the plan
     pose_correction: bool = False        # match local maps to the global map (noisy odometry)
+    sliding: bool = False                # the env slides along obstacles (Habitat-lab default)
+    nav: dict[str, str] = field(default_factory=dict)  # NavigatorConfig overrides (--nav)
     ppo: bool = False
     ppo_deterministic: bool = False
     image_size: int = 128
@@ -92,6 +94,12 @@ def parse(argv: list[str] | None) -> PointNavConfig:
                    help="m along the planned path to the local policy's goal")
     p.add_argument("--pose-correction", action="store_true",
                    help="correct noisy odometry by matching each local map to the global map")
+    p.add_argument("--sliding", action="store_true",
+                   help="slide along obstacles on a blocked forward step (Habitat-lab's "
+                        "default); off: a blocked step stops at the obstacle (OccAnt's setting)")
+    p.add_argument("--nav", action="append", default=[], metavar="KEY=VALUE",
+                   help="navigator setting, repeatable (e.g. plan.dilate_cells=2, "
+                        "map.aggregation=max, stuck_collisions=8); see agents/navigator.py")
     p.add_argument("--agent", action="append", default=[],
                    help="extra agents: ppo (the end-to-end PPO baseline; --checkpoint ppo=PATH)")
     p.add_argument("--ppo-deterministic", action="store_true",
@@ -109,7 +117,8 @@ def parse(argv: list[str] | None) -> PointNavConfig:
                          follower=not a.no_follower, noise=a.noise,
                          odometry_noise=a.noise if a.odometry_noise is None else a.odometry_noise,
                          local_goal_distance=a.local_goal_distance,
-                         pose_correction=a.pose_correction,
+                         pose_correction=a.pose_correction, sliding=a.sliding,
+                         nav=dict(_key_value(kv, p) for kv in a.nav),
                          local_policies=a.local_policy or ["heuristic"], ppo=PPO_AGENT in a.agent,
                          ppo_deterministic=a.ppo_deterministic,
                          checkpoints=dict(kv.split("=", 1) for kv in a.checkpoint))
@@ -127,9 +136,22 @@ def parse(argv: list[str] | None) -> PointNavConfig:
         tag += f"_lgd{cfg.local_goal_distance:g}"
     if cfg.pose_correction:
         tag += "_posecorrection"
+    if cfg.sliding:
+        tag += "_sliding"
+    try:
+        navigator_config(cfg.nav)
+    except ValueError as e:
+        p.error(str(e))
     cfg.out = a.out or f"results/pointnav/{tag}"
     cfg.fresh = a.fresh
     return cfg
+
+
+def _key_value(text: str, parser: argparse.ArgumentParser) -> tuple[str, str]:
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        parser.error(f"expected KEY=VALUE, got {text!r}")
+    return key.strip(), value.strip()
 
 
 def agent_names(cfg: PointNavConfig) -> list[str]:
@@ -192,6 +214,8 @@ def summarize(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
                          "spl": float(np.mean([r["spl"] for r in g])),
                          "soft_spl": float(np.mean([r["soft_spl"] for r in g])),
                          "time": float(np.mean([r["steps"] for r in ok])) if ok else float("nan"),
+                         "collisions": float(np.mean([r.get("collisions", 0) for r in ok]))
+                         if ok else float("nan"),
                          "episodes": len(g), "errors": len(g) - len(ok),
                          "agent_ms": _median([r.get("agent_ms_median") for r in ok]),
                          "mapper_ms": _median([r.get("mapper_ms_median") for r in ok])})
@@ -215,10 +239,10 @@ def main(argv: list[str] | None = None) -> int:
     agents = agent_names(cfg)
     env_kwargs = {"split": cfg.split, "episodes": episodes, "image_size": cfg.image_size,
                   "sensors": sensors_for(agents), "actuation_noise": cfg.noise,
-                  "odometry_noise": cfg.odometry_noise}
+                  "odometry_noise": cfg.odometry_noise, "allow_sliding": cfg.sliding}
     spec = RunSpec(env_kwargs, cfg.checkpoints, cfg.seed, cfg.max_steps,
                    str(out / "videos") if cfg.video else None,
-                   navigator={"local_goal_distance": cfg.local_goal_distance,
+                   navigator={**cfg.nav, "local_goal_distance": cfg.local_goal_distance,
                               "pose_correction": cfg.pose_correction},
                    ppo_deterministic=cfg.ppo_deterministic)
     records = {a: [] if cfg.fresh else read_records(out / f"episodes_{a}.jsonl")
@@ -229,7 +253,8 @@ def main(argv: list[str] | None = None) -> int:
     done = {(r["agent"], r["episode_id"]) for rs in records.values() for r in rs}
     tasks = [(a, e.to_dict(), i < cfg.video) for a in agents for i, e in enumerate(episodes)
              if (a, e.episode_id) not in done]
-    write_json(out / "config.json", asdict(cfg))
+    resolved = {**asdict(cfg), "navigator": asdict(navigator_config(spec.navigator))}
+    write_json(out / "config.json", resolved)
     bar = tqdm(total=len(tasks), desc="episodes", dynamic_ncols=True)
     for rec in run_tasks(tasks, spec, cfg.workers):
         records[rec["agent"]].append(rec)
@@ -241,15 +266,18 @@ def main(argv: list[str] | None = None) -> int:
     bar.close()
     rows = summarize([r for a in agents for r in records[a]])
     write_table(out, "pointnav", rows,
-                ["difficulty", "agent", "success", "spl", "soft_spl", "time", "episodes", "errors"],
-                asdict(cfg), "PointNav by difficulty (Table 6.3)",
-                ["difficulty", "agent", "success", "SPL", "SoftSPL", "time (steps)", "episodes",
-                 "errors"],
+                ["difficulty", "agent", "success", "spl", "soft_spl", "time", "collisions",
+                 "episodes", "errors"],
+                resolved, "PointNav by difficulty (Table 6.3)",
+                ["difficulty", "agent", "success", "SPL", "SoftSPL", "time (steps)",
+                 "collisions", "episodes", "errors"],
                 notes=f"{cfg.episodes_per_difficulty} episodes per difficulty on {cfg.num_scenes} "
                       f"'{cfg.split}' houses, seed {cfg.seed}; max {cfg.max_steps} steps; noise "
                       f"multipliers: actuation {cfg.noise:g}, odometry {cfg.odometry_noise:g}; local "
                       f"goals {cfg.local_goal_distance:g} m ahead on the plan; pose correction "
-                      f"{'on' if cfg.pose_correction else 'off'}. Agent "
+                      f"{'on' if cfg.pose_correction else 'off'}; sliding "
+                      f"{'on' if cfg.sliding else 'off'}"
+                      + (f"; navigator overrides {cfg.nav}" if cfg.nav else "") + ". Agent "
                       "work per step (mapper excluded), median ms: " + ", ".join(
                           f"{r['key']} {r['agent_ms']:.1f}" for r in rows
                           if r["difficulty"] == "overall" and r["key"] != FOLLOWER) + ".")

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from agents.mappers import Mapper, make_mapper
-from agents.navigator import Navigator, NavigatorConfig
+from agents.navigator import Navigator, navigator_config
 from pointnav_env.episodes import PointNavEpisode
 from pointnav_env.sensors import episode_start, pose_in_start_frame
 
@@ -118,6 +118,10 @@ def run_episode(env, agent, episode: PointNavEpisode, max_steps: int,
            if k in info}
     if pose_error is not None:
         rec["agent_pose_error"] = pose_error
+    state = getattr(agent, "state", None)
+    for key in ("escapes", "plan_failures"):  # the navigator's own counts
+        if hasattr(state, key):
+            rec[key] = int(getattr(state, key))
     rec.update(steps=steps, stopped=bool(done),
                agent_ms_median=1000 * float(np.median(agent_s)) if agent_s else math.nan)
     if isinstance(mapper, TimedMapper) and mapper.seconds:
@@ -171,7 +175,7 @@ def build_agent(name: str, spec: RunSpec, env=None):
         local = LearnedLocalPolicy(spec.checkpoints.get("local_policy"))
     elif policy not in ("", "heuristic"):
         raise ValueError(f"unknown local policy {policy!r}; valid: heuristic, learned")
-    return Navigator(mapper, config=NavigatorConfig(**spec.navigator), local_policy=local,
+    return Navigator(mapper, config=navigator_config(spec.navigator), local_policy=local,
                      seed=spec.seed)
 
 

@@ -21,6 +21,24 @@ def simple_room_path() -> Path:
 
 
 @pytest.fixture(scope="session")
+def walled_room_path(tmp_path_factory) -> Path:
+    """A 10 m x 10 m room (walls all round) split by a wall from (6, 0) to (6, 7), as .glb."""
+    import trimesh  # noqa: PLC0415
+
+    parts = [trimesh.creation.box(extents=[10, 10, 0.1])]
+    parts[0].apply_translation([5, 5, -0.05])
+    for ext, at in (([0.2, 7.0, 2.5], [6, 3.5, 1.25]), ([10, 0.2, 2.5], [5, -0.1, 1.25]),
+                    ([10, 0.2, 2.5], [5, 10.1, 1.25]), ([0.2, 10, 2.5], [-0.1, 5, 1.25]),
+                    ([0.2, 10, 2.5], [10.1, 5, 1.25])):
+        b = trimesh.creation.box(extents=ext)
+        b.apply_translation(at)
+        parts.append(b)
+    path = tmp_path_factory.mktemp("scenes") / "walled_room.glb"
+    trimesh.Scene(parts).export(path)
+    return path
+
+
+@pytest.fixture(scope="session")
 def house3():
     from pointnav_env.scenes.house import generate_house
 

@@ -25,19 +25,9 @@ SENSORS = ("rgb", "depth", "local_map", "pointgoal_with_gps_compass", "pose")
 
 
 @pytest.fixture(scope="module")
-def walled_room(tmp_path_factory):
-    """A 10 m x 10 m room (walls all round) split by a wall from (6, 0) to (6, 7)."""
-    parts = [trimesh.creation.box(extents=[10, 10, 0.1])]
-    parts[0].apply_translation([5, 5, -0.05])
-    for ext, at in (([0.2, 7.0, 2.5], [6, 3.5, 1.25]), ([10, 0.2, 2.5], [5, -0.1, 1.25]),
-                    ([10, 0.2, 2.5], [5, 10.1, 1.25]), ([0.2, 10, 2.5], [-0.1, 5, 1.25]),
-                    ([0.2, 10, 2.5], [10.1, 5, 1.25])):
-        b = trimesh.creation.box(extents=ext)
-        b.apply_translation(at)
-        parts.append(b)
-    path = tmp_path_factory.mktemp("scenes") / "walled_room.glb"
-    trimesh.Scene(parts).export(path)
-    env = IndoPointNavEnv(scenes=[str(path)], sensors=SENSORS)
+def walled_room(walled_room_path):
+    """The walled room of ``conftest.walled_room_path`` in an env with every sensor."""
+    env = IndoPointNavEnv(scenes=[str(walled_room_path)], sensors=SENSORS)
     yield env
     env.close()
 
@@ -77,6 +67,8 @@ def test_oracle_navigator_makes_the_detour(walled_room):
 
 
 def test_collision_patch_widens_and_resets():
+    """OccAnt's rule: every forward step that moved less than a cell widens the patch by 2
+    (up to 9); one that moved at least a cell resets it to 1, collision or not."""
     nav = Navigator(OracleMapper())
     cfg = nav.config
     st = nav.state
@@ -88,9 +80,63 @@ def test_collision_patch_widens_and_resets():
         nav._check_collision(np.array([0.0, 0.0, 0.0]), np.array([0.0, 0.0, 0.0]))
         st.last_action = 1
         widths.append(int(st.collisions.sum()) // cfg.collision_length)
-    assert widths == [1, 3, 5, 7, 9, 9]
-    nav._check_collision(np.array([0.25, 0.0, 0.0]), np.array([0.25, 0.0, 0.0]))  # full step
-    assert st.collision_width == 0
+    assert widths == [3, 5, 7, 9, 9, 9]
+    assert len(st.patches) == 6 and st.collision_steps == [0] * 6
+    st.collisions[:] = False
+    nav._check_collision(np.array([0.1, 0.0, 0.0]), np.array([0.1, 0.0, 0.0]))  # moved 0.1 m
+    assert st.collision_width == 1 and st.collided
+    assert int(st.collisions.sum()) == cfg.collision_length  # a 1-wide patch
+    st.sensed_pose = np.array([0.1, 0.0, 0.0])
+    nav._check_collision(np.array([0.35, 0.0, 0.0]), np.array([0.35, 0.0, 0.0]))  # full step
+    assert st.collision_width == 1 and not st.collided
+
+
+def test_boxed_in_agent_forgets_only_old_collision_marks():
+    nav = Navigator(OracleMapper())
+    st = nav.state
+    old = np.array([[480, 485], [480, 486]])
+    new = np.array([[470, 480]])
+    st.patches = [(1, old), (40, new)]
+    for cells in (old, new):
+        st.collisions[cells[:, 0], cells[:, 1]] = True
+    st.step = 45
+    assert nav._forget_old_collisions()          # the patch of step 1 is > 30 steps old
+    assert st.collisions.sum() == 1 and st.collisions[470, 480]
+    assert not nav._forget_old_collisions()      # nothing older left
+
+
+def test_stuck_agent_escapes_away_from_the_collided_heading():
+    """Open explored floor, six collisions in a row facing +x: the escape goal lies behind."""
+    nav = Navigator(OracleMapper())
+    st = nav.state
+    st.global_map[1] = 1.0  # explored, free everywhere
+    st.goal_xy = np.array([3.0, 0.0])
+    st.collision_steps = [10, 11, 12, 13, 14, 15]
+    st.step = 16
+    nav._plan(np.array([0.0, 0.0, 0.0]))
+    assert st.mode == "escape" and st.escapes == 1 and st.collision_steps == []
+    d = st.local_goal - np.array([0.0, 0.0])
+    assert d[0] < 0 and 0.2 <= np.hypot(*d) <= 0.5
+    nav._plan(np.array([0.0, 0.0, 0.0]))          # not stuck any more: plans to the goal
+    assert st.mode == "plan" and st.local_goal[0] > 0
+
+
+def test_collision_blocks_the_path_ahead_and_triggers_a_replan():
+    nav = Navigator(OracleMapper())
+    st = nav.state
+    st.global_map[1] = 1.0
+    st.goal_xy = np.array([2.0, 0.0])
+    pose = np.array([0.0, 0.0, 0.0])
+    st.pose = st.sensed_pose = pose
+    st.step = 5
+    nav._plan(pose)
+    st.steps_since_plan = 1
+    assert not nav._needs_plan(pose)
+    st.last_action = 1
+    nav._check_collision(pose, pose)             # a forward step that did not move
+    assert st.collided and nav._needs_plan(pose)
+    nav._plan(pose)                              # the new plan avoids the patch
+    assert not st.collisions[tuple(st.path.T)].any()
 
 
 def test_collision_patch_lies_just_ahead():

@@ -157,17 +157,31 @@ def test_planning_map_rules_and_their_order() -> None:
     visited = np.zeros_like(obstacles)
     visited[4, 2:8] = True  # crosses the (dilated) obstacle
     collisions = np.zeros_like(obstacles)
-    collisions[4, 7] = True  # visited, then collided: collision wins
-    collisions[10, 10] = True  # in the goal square: the goal square wins
+    collisions[4, 7] = True  # visited, then collided: visited wins (the body stood there)
+    collisions[10, 10] = True  # in the goal square: the collision wins
     trav = build_planning_map(obstacles, visited, collisions, goal_cell=(11, 11),
                               goal_free_radius_cells=2, dilate_cells=1)
-    assert trav[4, 2:7].all()
-    assert not trav[4, 7] and not trav[3, 3] and not trav[2, 4]
-    assert trav[9:14, 9:14].all()
+    assert trav[4, 2:8].all()
+    assert not trav[3, 3] and not trav[2, 4] and not trav[5, 6]
+    assert not trav[10, 10] and trav[9:14, 9:14].sum() == 24
     obstacles[9:14, 9:14] = True
     trav = build_planning_map(obstacles, goal_cell=(11, 11), dilate_cells=1)
     assert trav[9:14, 9:14].all() and not trav[8, 11] and not trav[14, 11]
     assert GOAL_FREE_RADIUS_CELLS == 2  # 5 cells = 0.25 m at 0.05 m
+
+
+def test_goal_clear_square_lifts_dilation_but_not_obstacles() -> None:
+    obstacles = np.zeros((21, 21), dtype=bool)
+    obstacles[10, 3] = True    # near the goal (10, 6)
+    obstacles[10, 18] = True   # far from it
+    trav = build_planning_map(obstacles, goal_cell=(10, 6), goal_free_radius_cells=0,
+                              dilate_cells=2, goal_clear_radius_cells=5)
+    assert not trav[10, 3] and trav[10, 4] and trav[10, 2]   # undilated inside the square
+    assert trav[12, 3] and not trav[10, 16] and not trav[10, 20]  # dilated outside it
+    assert (~trav[:, 12:]).sum() == disk_kernel(2).sum()  # the far one fully dilated
+    plain = build_planning_map(obstacles, goal_cell=(10, 6), goal_free_radius_cells=0,
+                               dilate_cells=2)
+    assert not plain[10, 4] and not plain[12, 3]
 
 
 def test_goal_square_clips_at_the_border() -> None:
