@@ -28,6 +28,7 @@ import numpy as np
 import torch
 
 from indolayout.inference import predict, projection_from_classes
+from indolayout.precision import resolve_precision
 from indolayout.weights import resolve_checkpoint
 from pointnav_env.conventions import CAMERA_HEIGHT, HFOV_DEG
 from pointnav_env.local_maps import visible_local_map
@@ -86,13 +87,16 @@ class DepthMapper:
 
 class LearnedMapper:
     """A trained layout model from a checkpoint path or a shipped name; resizes ``rgb`` to
-    the model's input (area interpolation) and runs it with bf16 autocast on CPU."""
+    the model's input (area interpolation) and runs it at ``precision``: "auto" (bf16
+    autocast where the CPU / GPU has native bf16, fp32 otherwise), "fp32" or "bf16"; the
+    resolved value is :attr:`precision`."""
 
     def __init__(self, name_or_path: str | Path, expect: str | None = None,
                  hfov_deg: float = HFOV_DEG, camera_height: float = CAMERA_HEIGHT,
-                 device: str = "cpu") -> None:
+                 device: str = "cpu", precision: str = "auto") -> None:
         self.model, blob = resolve_checkpoint(name_or_path, expect=expect)
         self.model.to(device)
+        self.precision = resolve_precision(precision, device)
         self.name = blob["class"]
         self.source = str(name_or_path)
         self.size = int(self.model.config.input_size)
@@ -112,7 +116,8 @@ class LearnedMapper:
         if self.depth is not None:
             proj = projection_from_classes(torch.from_numpy(
                 self.depth.classes(observation).astype(np.int64))[None])
-        probs, _ = predict(self.name, self.model, self._rgb(observation), proj)
+        probs, _ = predict(self.name, self.model, self._rgb(observation), proj,
+                           precision=self.precision)
         return probs[0].numpy()
 
 

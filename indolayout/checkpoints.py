@@ -101,10 +101,26 @@ def unpack_state(blob: dict[str, Any]) -> dict[str, torch.Tensor]:
     return out
 
 
+def build_checkpoint_model(blob: dict[str, Any]) -> torch.nn.Module:
+    """The (untrained) model a checkpoint dict describes, built from its saved config: fields
+    the checkpoint predates take the values it was built with
+    (:func:`indolayout.models.config_from_saved`), and the encoder's packaged weights are not
+    loaded (the checkpoint's state dict replaces them)."""
+    from indolayout.models import MODELS, build_model, config_from_saved  # noqa: PLC0415
+
+    name = blob["class"]
+    if name not in MODELS:
+        raise CheckpointError(f"checkpoint holds unknown model {name!r}; known: {list(MODELS)}")
+    config = config_from_saved(name, dict(blob["config"]))
+    if name == "occant_rgbd":
+        config.pop("use_depth", None)
+    return build_model(name, load_pretrained=False, **config)
+
+
 def load_checkpoint(path: str | Path, expect: str | None = None) -> tuple[torch.nn.Module, dict]:
     """Rebuild the model of a checkpoint (float32, eval mode). ``expect`` checks the model
     name. Returns (model, checkpoint dict)."""
-    from indolayout.models import MODELS, build_model  # noqa: PLC0415
+    from indolayout.models import MODELS  # noqa: PLC0415
 
     blob = read_checkpoint(path)
     name = blob["class"]
@@ -112,15 +128,10 @@ def load_checkpoint(path: str | Path, expect: str | None = None) -> tuple[torch.
         raise CheckpointError(f"{str(path)!r} holds a {name!r} model, not {expect!r}")
     if name not in MODELS:
         raise CheckpointError(f"{str(path)!r} holds unknown model {name!r}; known: {list(MODELS)}")
-    config = dict(blob["config"])
-    for k, v in config.items():
-        if isinstance(v, list):
-            config[k] = tuple(v)
     try:
-        model = build_model(name, **{k: v for k, v in config.items()
-                                     if not (name == "occant_rgbd" and k == "use_depth")})
+        model = build_checkpoint_model(blob)
         model.load_state_dict(unpack_state(blob), strict=True)
-    except (TypeError, RuntimeError) as e:
+    except (TypeError, ValueError, RuntimeError) as e:
         raise CheckpointError(f"{str(path)!r}: its config or weights do not match model "
                               f"{name!r} ({e})") from e
     return model.eval(), blob

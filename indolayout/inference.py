@@ -16,12 +16,13 @@ Inputs: ``rgb`` (B, 3, S, S) float in [0, 1]; for OccAnt RGBD also ``projection`
 
 from __future__ import annotations
 
-from contextlib import nullcontext
+from contextlib import AbstractContextManager
 
 import torch
 from torch import nn
 
 from indolayout.models import two_channel_to_classes
+from indolayout.precision import autocast_context
 
 THREE_CLASS = frozenset({"indolayout"})
 NEEDS_DEPTH = frozenset({"occant_rgbd"})
@@ -34,14 +35,11 @@ def projection_from_classes(visible: torch.Tensor) -> torch.Tensor:
     return torch.stack([v == 1, v > 0], 1).float()
 
 
-def autocast(device: torch.device | str, enabled: bool = True):
-    """bfloat16 autocast on CPU (2-4x faster than fp32 here), float16 on CUDA; a no-op when
-    disabled."""
-    dev = torch.device(device)
-    if not enabled:
-        return nullcontext()
-    dtype = torch.bfloat16 if dev.type == "cpu" else torch.float16
-    return torch.autocast(dev.type, dtype=dtype)
+def autocast(device: torch.device | str, enabled: bool = True) -> AbstractContextManager:
+    """bfloat16 autocast (float16 on a GPU without bf16) when ``enabled``, a no-op otherwise:
+    ``indolayout.precision.autocast_context(device, "bf16" | "fp32")``. To follow the
+    hardware, pass ``resolve_precision("auto") == "bf16"`` as ``enabled``."""
+    return autocast_context(device, "bf16" if enabled else "fp32")
 
 
 def forward_logits(name: str, model: nn.Module, rgb: torch.Tensor,
@@ -88,13 +86,19 @@ def check_rgb(rgb: torch.Tensor, input_size: int) -> None:
 
 @torch.no_grad()
 def predict(name: str, model: nn.Module, rgb: torch.Tensor,
-            projection: torch.Tensor | None = None, bf16: bool = True
-            ) -> tuple[torch.Tensor, torch.Tensor]:
+            projection: torch.Tensor | None = None, bf16: bool | None = None,
+            precision: str = "auto") -> tuple[torch.Tensor, torch.Tensor]:
     """Eval-mode prediction: (probs (B, 3, 128, 128) float32, classes (B, 128, 128) int64).
-    Checks the input's shape and range first."""
+    Checks the input's shape and range first.
+
+    ``precision``: "auto" (bf16 autocast where the hardware has native bf16, else fp32;
+    :func:`indolayout.precision.resolve_precision`), "fp32" or "bf16". ``bf16`` (the older
+    switch) overrides it when given: True = "bf16", False = "fp32"."""
     check_rgb(rgb, model.config.input_size)
     device = next(model.parameters()).device
-    with autocast(device, bf16):
+    if bf16 is not None:
+        precision = "bf16" if bf16 else "fp32"
+    with autocast_context(device, precision):
         logits = forward_logits(name, model, rgb.to(device),
                                 None if projection is None else projection.to(device))
     return logits_to_probs(name, logits), logits_to_classes(name, logits)

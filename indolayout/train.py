@@ -2,7 +2,10 @@
 
     python -m experiments.train_mapper --model indolayout --preset cpu --out runs/indolayout
 
-Seeded; AdamW with linear warm-up and cosine decay; bf16 autocast + channels_last on CPU;
+Seeded; AdamW with linear warm-up and cosine decay; autocast at ``precision`` ("auto": bf16
+where the hardware computes it natively, fp32 otherwise; ``indolayout.precision``) and
+channels_last on CPU; the RGB encoder by name (``encoder``: ResNet-18 from scratch or the
+ImageNet-pretrained EfficientNet-Lite0);
 validation on the training source's val split every ``val_every`` steps with early stopping
 on its mean IoU (against the model's own target: the visible map for ANS, the amodal layout
 otherwise); CSV (``log_train.csv``, ``log_val.csv``) and TensorBoard (``tb/``) logs; ``last.pt`` (everything needed
@@ -34,12 +37,14 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from indolayout import distributed as dist_utils
-from indolayout.checkpoints import read_checkpoint, save_checkpoint, unpack_state
+from indolayout.checkpoints import (build_checkpoint_model, read_checkpoint, save_checkpoint,
+                                    unpack_state)
 from indolayout.data.dataset import IndoSceneDataset
 from indolayout.evaluate import evaluate_model
-from indolayout.inference import autocast
-from indolayout.models import MODELS, PatchDiscriminator, build_model, load_torchvision_weights
+from indolayout.models import (ENCODERS, MODELS, PatchDiscriminator, build_model,
+                               load_torchvision_weights)
 from indolayout.objectives import discriminator_step, generator_terms, target_key
+from indolayout.precision import PRECISIONS, autocast_context, resolve_precision
 from pointnav_env.provenance import provenance, write_json
 
 
@@ -68,9 +73,12 @@ class TrainConfig:
     val_every: int = 250
     val_samples: int | None = 600
     patience: int = 4
-    bf16: bool = True
+    precision: str = "auto"      # auto | fp32 | bf16 (auto: bf16 only with native hardware bf16)
     channels_last: bool = True
-    encoder_weights: str | None = None
+    encoder: str = "resnet18"    # resnet18 | efficientnet_lite0 (indolayout.models.encoders)
+    encoder_pretrained: bool | None = None  # None: the packaged weights where there are some
+    encoder_weights: str | None = None       # a local torchvision ResNet-18 file
+    token_grid: int | None = None            # IndoLayout tokens per side (None: the model's 8)
     checkpoint_minutes: float = 5.0
     log_every: int = 20
 
@@ -81,6 +89,25 @@ class TrainConfig:
                                                and self.boundary):
             raise ValueError("the ablation switches (no attention / discriminator / boundary) "
                              "apply to indolayout only")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"unknown precision {self.precision!r}; valid: "
+                             f"{', '.join(PRECISIONS)}")
+        if self.encoder not in ENCODERS:
+            raise ValueError(f"unknown encoder {self.encoder!r}; valid encoders: "
+                             f"{', '.join(ENCODERS)}")
+        if self.encoder_weights and self.encoder != "resnet18":
+            raise ValueError("--encoder-weights is a torchvision ResNet-18 file; it needs "
+                             "--encoder resnet18 (efficientnet_lite0 loads its packaged weights)")
+        if self.token_grid is not None and self.model != "indolayout":
+            raise ValueError("--token-grid applies to indolayout only")
+
+    @property
+    def pretrained_encoder(self) -> bool:
+        """Whether the model's encoder starts from its packaged weights (``encoder_pretrained``
+        resolved: by default, yes for efficientnet_lite0, no for resnet18)."""
+        if self.encoder_pretrained is None:
+            return self.encoder == "efficientnet_lite0"
+        return self.encoder_pretrained
 
 
 PRESETS: dict[str, dict[str, Any]] = {
@@ -96,7 +123,10 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 
 RESUME_KEYS = ("model", "train_split", "val_split", "input_size", "batch_size", "lr", "seed",
-               "attention", "discriminator", "boundary", "augment", "weight_decay")
+               "attention", "discriminator", "boundary", "augment", "weight_decay", "encoder",
+               "token_grid")
+# what runs saved before a key existed were trained with
+RESUME_LEGACY: dict[str, Any] = {"encoder": "resnet18", "token_grid": None}
 
 
 def get_train_config(preset: str = "cpu", **overrides: Any) -> TrainConfig:
@@ -108,9 +138,13 @@ def get_train_config(preset: str = "cpu", **overrides: Any) -> TrainConfig:
 
 
 def model_config(cfg: TrainConfig) -> dict[str, Any]:
-    out: dict[str, Any] = {"input_size": cfg.input_size}
+    """The model config overrides of a training config."""
+    out: dict[str, Any] = {"input_size": cfg.input_size, "encoder": cfg.encoder,
+                           "encoder_pretrained": cfg.pretrained_encoder}
     if cfg.model == "indolayout":
         out["attention"] = cfg.attention
+        if cfg.token_grid is not None:
+            out["token_grid"] = cfg.token_grid
     return out
 
 
@@ -156,9 +190,16 @@ class Trainer:
                                          image_size=cfg.input_size, augment=cfg.augment,
                                          seed=cfg.seed)
         self.val_ds = IndoSceneDataset(cfg.data_root, cfg.val_split, image_size=cfg.input_size)
-        self.model = build_model(cfg.model, **model_config(cfg)).to(self.device)
-        if cfg.encoder_weights:
-            load_torchvision_weights(_encoder(self.model), cfg.encoder_weights)
+        self.precision = resolve_precision(cfg.precision, self.device)
+        last = self.out / "last.pt"
+        resume_blob = read_checkpoint(last) if resume and last.exists() else None
+        if resume_blob is not None:  # the run's own architecture (also when it predates a field)
+            self._check_resumable(last, resume_blob)
+            self.model = build_checkpoint_model(resume_blob).to(self.device)
+        else:
+            self.model = build_model(cfg.model, **model_config(cfg)).to(self.device)
+            if cfg.encoder_weights:
+                load_torchvision_weights(_encoder(self.model), cfg.encoder_weights)
         if cfg.channels_last:
             self.model = self.model.to(memory_format=torch.channels_last)
         self.disc = (PatchDiscriminator().to(self.device)
@@ -180,8 +221,8 @@ class Trainer:
         self.net = dist_utils.wrap(self.model, self.device)
         self.dnet = dist_utils.wrap(self.disc, self.device) if self.disc else None
         self.data_hash = dataset_hash(self.train_ds)
-        if resume and (self.out / "last.pt").exists():
-            self._resume(self.out / "last.pt")
+        if resume_blob is not None:
+            self._resume(last, resume_blob)
         self._interrupted = False
         self._last_save = time.monotonic()
 
@@ -189,6 +230,7 @@ class Trainer:
     def _meta(self) -> dict[str, Any]:
         return {"train_config": asdict(self.cfg), "state": asdict(self.state),
                 "dataset_hash": self.data_hash, "total_steps": self.total_steps,
+                "precision": self.precision,
                 **provenance(asdict(self.cfg))}
 
     def save(self, name: str = "last.pt", half: bool = False, with_optim: bool = True) -> Path:
@@ -202,14 +244,15 @@ class Trainer:
         return save_checkpoint(self.out / name, self.cfg.model, self.model, self._meta(),
                                half=half, extra_state=extra)
 
-    def _resume(self, path: Path) -> None:
-        blob = read_checkpoint(path)
+    def _check_resumable(self, path: Path, blob: dict[str, Any]) -> None:
         old = blob["meta"].get("train_config", {})
-        diff = {k: (old.get(k), getattr(self.cfg, k)) for k in RESUME_KEYS
-                if old.get(k) != getattr(self.cfg, k)}
+        diff = {k: (old.get(k, RESUME_LEGACY.get(k)), getattr(self.cfg, k)) for k in RESUME_KEYS
+                if old.get(k, RESUME_LEGACY.get(k)) != getattr(self.cfg, k)}
         if diff:
             raise ValueError(f"{path} was trained with a different config {diff}; use another "
                              "--out folder or --fresh to start over")
+
+    def _resume(self, path: Path, blob: dict[str, Any]) -> None:
         self.model.load_state_dict(unpack_state(blob))
         ex = blob["extra_state"]
         self.opt.load_state_dict(ex["optimizer"])
@@ -249,7 +292,7 @@ class Trainer:
 
     def _train_step(self, batch: dict[str, Any]) -> dict[str, float]:
         self.opt.zero_grad(set_to_none=True)
-        with autocast(self.device, self.cfg.bf16):
+        with autocast_context(self.device, self.precision):
             loss, terms, logits = generator_terms(self.cfg.model, self.net, batch, self.device,
                                                   self.dnet, self.cfg.boundary,
                                                   self.cfg.channels_last)
@@ -258,12 +301,12 @@ class Trainer:
         self.opt.step()
         self.sched.step()
         if self.dnet is not None:
-            with autocast(self.device, self.cfg.bf16):
+            with autocast_context(self.device, self.precision):
                 terms["disc"] = discriminator_step(self.dnet, self.disc_opt, logits,
                                                    batch["layout"].to(self.device))
         if not math.isfinite(terms["total"]):
             raise FloatingPointError(f"loss became {terms['total']} at step {self.state.step}; "
-                                     "lower --lr or disable --bf16")
+                                     "lower --lr or use --precision fp32")
         return terms
 
     def validate(self) -> float:
@@ -274,7 +317,8 @@ class Trainer:
         if self.rank == 0:
             res = evaluate_model(self.cfg.model, self.model, self.val_ds,
                                  target=target_key(self.cfg.model),
-                                 max_samples=self.cfg.val_samples, bf16=self.cfg.bf16,
+                                 max_samples=self.cfg.val_samples,
+                                 bf16=self.precision == "bf16",
                                  progress=self.progress, desc="val")
             m = res["metrics"]
             score = m["iou_mean"]
@@ -300,6 +344,8 @@ class Trainer:
         self._tb = _tensorboard(self.out / "tb") if self.rank == 0 else None
         if self.rank == 0:
             write_json(self.out / "config.json", {"train_config": asdict(self.cfg),
+                                                  "model_config": asdict(self.model.config),
+                                                  "precision": self.precision,
                                                   "dataset_hash": self.data_hash,
                                                   **provenance(asdict(self.cfg))})
         old = signal.signal(signal.SIGINT, self._on_interrupt)
@@ -360,6 +406,7 @@ class Trainer:
                    "stopped_early": self.state.stopped_early,
                    "train_seconds": round(self.state.seconds, 1),
                    "train_samples": len(self.train_ds), "dataset_hash": self.data_hash,
+                   "precision": self.precision,
                    "rank": self.rank, "world_size": self.world}
         if self.rank == 0:
             write_json(self.out / "summary.json", {**summary, **provenance(asdict(self.cfg))})
@@ -368,7 +415,7 @@ class Trainer:
 
 
 def _encoder(model: torch.nn.Module) -> torch.nn.Module:
-    """The ResNet-18 of a model (IndoLayout, ANS: ``encoder``; OccAnt RGBD: ``rgb``;
+    """The RGB encoder of a model (IndoLayout, ANS: ``encoder``; OccAnt RGBD: ``rgb``;
     OccAnt RGB: its ANS branch's)."""
     for attr in ("encoder", "rgb"):
         if getattr(model, attr, None) is not None:

@@ -106,3 +106,70 @@ def test_two_channel_conversion_rule():
 
 def test_patch_discriminator_shape():
     assert PatchDiscriminator()(torch.rand(2, 3, 128, 128)).shape == (2, 1, 8, 8)
+
+
+def test_new_indolayout_sees_an_8x8_token_grid_at_128px():
+    m = build_model("indolayout").eval()
+    assert m.config.token_grid == 8 and m.config.feature_stride == 16
+    assert m.transformer.pos.shape == (1, 64, 128)
+    seen = {}
+    m.reduce.register_forward_hook(lambda mod, inp, out: seen.update(tokens=out.shape))
+    with torch.no_grad():
+        m(torch.rand(1, 3, 128, 128))
+    assert seen["tokens"] == (1, 128, 8, 8)
+    old = build_model("indolayout", token_grid=2, decoder_channels=(128, 128, 64, 64, 32, 32, 16))
+    assert old.transformer.pos.shape == (1, 4, 128)
+    with pytest.raises(ValueError, match="token grids 8 \\(stride 16\\), 4 \\(stride 32\\), 2"):
+        build_model("indolayout", token_grid=16)
+
+
+def test_dilated_resnet_keeps_the_parameters():
+    plain, dilated = ResNet18(), ResNet18(output_stride=16)
+    assert {k: v.shape for k, v in plain.state_dict().items()} == \
+        {k: v.shape for k, v in dilated.state_dict().items()}
+    feats = dilated.encode(torch.rand(1, 3, 128, 128))
+    assert [f.shape[-1] for f in feats] == [32, 16, 8, 8] and dilated.strides == (4, 8, 16, 16)
+
+
+def test_checkpoints_without_the_new_fields_build_their_old_architecture(tmp_path):
+    from indolayout.checkpoints import load_checkpoint, read_checkpoint, save_checkpoint
+
+    torch.manual_seed(0)
+    legacy = {"indolayout": {"token_grid": 2, "decoder_channels": (128, 128, 64, 64, 32, 32, 16)},
+              "ans": {}, "occant": {}, "occant_rgbd": {}}
+    x = torch.rand(1, 3, 128, 128)
+    for name, over in legacy.items():
+        model = build_model(name, **over).eval()
+        path = save_checkpoint(tmp_path / f"{name}.pt", name, model)
+        blob = read_checkpoint(path)
+        for field in ("token_grid", "encoder", "encoder_pretrained"):  # as written before them
+            blob["config"].pop(field, None)
+        torch.save(blob, path)
+        loaded, _ = load_checkpoint(path, expect=name)
+        assert loaded.config.encoder == "resnet18" and not loaded.config.encoder_pretrained
+        args = (x, torch.ones(1, 2, 128, 128)) if name == "occant_rgbd" else (x,)
+        with torch.no_grad():
+            assert torch.equal(loaded(*args), model(*args)), name
+    assert load_checkpoint(tmp_path / "indolayout.pt")[0].config.token_grid == 2
+
+
+def test_shipped_weights_still_load_with_their_architecture():
+    from indolayout.weights import load_mapper, read_manifest
+
+    for name in read_manifest():
+        model = load_mapper(name)
+        assert model.config.encoder == "resnet18"
+        if name == "indolayout":
+            assert model.config.token_grid == 2 and model.transformer.pos.shape[1] == 4
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_efficientnet_encoder_shapes(name):
+    m = build_model(name, encoder="efficientnet_lite0").eval()  # from scratch: no file needed
+    with torch.no_grad():
+        y = _forward(name, m, torch.rand(1, 3, 128, 128))
+    assert y.shape[-2:] == (128, 128) and torch.isfinite(y).all()
+    with pytest.raises(ValueError, match="valid encoders"):
+        build_model(name, encoder="vgg16")
+    with pytest.raises(ValueError, match="no pretrained ResNet-18"):
+        build_model(name, encoder_pretrained=True)

@@ -11,19 +11,31 @@
 
 Outputs are logits (B, 2, 128, 128); :func:`two_channel_to_classes` turns their sigmoid
 into the 3 classes (REFERENCE section 3).
+
+``encoder`` picks the RGB encoder (``indolayout.models.encoders``: ResNet-18, the original,
+or the ImageNet-pretrained EfficientNet-Lite0); the 1x1 convolutions that take its features
+(ANS's squeeze, OccAnt's fusions) are sized for its channels (ResNet-18: 512 at stride 32,
+64 / 128 at strides 4 / 8; EfficientNet-Lite0: 320, 24 / 40).
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-from indolayout.models.resnet import ResNet18, normalize_rgb
+from indolayout.models.encoders import build_encoder, check_encoder
 
 MAP = 128
+
+
+def _encoder_saved_defaults(saved: dict[str, Any]) -> dict[str, Any]:
+    """Values for fields missing from a saved config (checkpoints written before the field
+    existed: ResNet-18 from scratch)."""
+    return {"encoder": "resnet18", "encoder_pretrained": False}
 
 
 @dataclass(frozen=True)
@@ -31,19 +43,29 @@ class ANSConfig:
     input_size: int = 128
     hidden: int = 1024
     grid: int = 8  # the FC output is reshaped to (64, grid, grid) before upsampling
+    encoder: str = "resnet18"
+    encoder_pretrained: bool = False
+
+    def __post_init__(self) -> None:
+        check_encoder(self.encoder, self.encoder_pretrained)
+
+    saved_defaults = staticmethod(_encoder_saved_defaults)
 
 
 class ANSRGB(nn.Module):
     """``forward(rgb)``: (B, 3, S, S) in [0, 1] -> (B, 2, 128, 128) logits (occupied,
     explored) of the visible map."""
 
-    def __init__(self, config: ANSConfig | None = None) -> None:
+    def __init__(self, config: ANSConfig | None = None, *, load_pretrained: bool = True) -> None:
+        """``load_pretrained``: load the encoder's packaged weights when the config asks for
+        them (off when a checkpoint's state dict follows)."""
         super().__init__()
         self.config = c = config or ANSConfig()
         if c.input_size % 32:
             raise ValueError(f"input_size must be a multiple of 32, got {c.input_size}")
-        self.encoder = ResNet18()
-        self.squeeze = nn.Sequential(nn.Conv2d(512, 64, 1), nn.ReLU(inplace=True))
+        self.encoder = build_encoder(c.encoder, pretrained=c.encoder_pretrained and load_pretrained)
+        self.squeeze = nn.Sequential(nn.Conv2d(self.encoder.channels[-1], 64, 1),
+                                     nn.ReLU(inplace=True))
         feat = 64 * (c.input_size // 32) ** 2
         self.fc = nn.Sequential(nn.Linear(feat, c.hidden), nn.ReLU(inplace=True),
                                 nn.Dropout(0.1), nn.Linear(c.hidden, 64 * c.grid ** 2),
@@ -57,10 +79,11 @@ class ANSRGB(nn.Module):
 
     def forward(self, rgb: torch.Tensor) -> torch.Tensor:
         _check(rgb, self.config.input_size, "ANSRGB")
-        return self.project(self.encoder(normalize_rgb(rgb))[-1])
+        return self.project(self.encoder.encode(rgb)[-1])
 
     def project(self, layer4: torch.Tensor) -> torch.Tensor:
-        """ResNet layer4 features (B, 512, S/32, S/32) -> (B, 2, 128, 128) logits."""
+        """The encoder's stride-32 features (B, C, S/32, S/32) (ResNet-18 layer4: C = 512)
+        -> (B, 2, 128, 128) logits."""
         x = self.squeeze(layer4).flatten(1)
         x = self.fc(x).view(-1, 64, self.config.grid, self.config.grid)
         return self.decoder(x)
@@ -77,6 +100,13 @@ class OccAntConfig:
     input_size: int = 128
     use_depth: bool = False  # RGBD: the true projection replaces the ANS branch
     width: int = 32
+    encoder: str = "resnet18"
+    encoder_pretrained: bool = False
+
+    def __post_init__(self) -> None:
+        check_encoder(self.encoder, self.encoder_pretrained)
+
+    saved_defaults = staticmethod(_encoder_saved_defaults)
 
 
 class OccAnt(nn.Module):
@@ -85,19 +115,29 @@ class OccAnt(nn.Module):
     Returns (B, 2, 128, 128) logits (occupied, explored) of the amodal map; with RGB only,
     also the ANS branch's visible-map logits via :attr:`last_projection_logits`."""
 
-    def __init__(self, config: OccAntConfig | None = None) -> None:
+    def __init__(self, config: OccAntConfig | None = None, *,
+                 load_pretrained: bool = True) -> None:
+        """``load_pretrained``: load the encoder's packaged weights when the config asks for
+        them (off when a checkpoint's state dict follows)."""
         super().__init__()
         self.config = c = config or OccAntConfig()
         w = c.width
-        # RGB: one ResNet-18 serves the ANS branch (layer4) and the fusion (layer1, layer2)
-        self.ans = None if c.use_depth else ANSRGB(ANSConfig(input_size=c.input_size))
-        self.rgb = ResNet18() if c.use_depth else None
+        # RGB: one encoder serves the ANS branch (stride 32) and the fusion (strides 4, 8);
+        # RGBD needs only the latter (EfficientNet-Lite0 then stops after its stride-8 stage)
+        self.ans = None if c.use_depth else ANSRGB(
+            ANSConfig(input_size=c.input_size, encoder=c.encoder,
+                      encoder_pretrained=c.encoder_pretrained), load_pretrained=load_pretrained)
+        self.rgb = (build_encoder(c.encoder, levels=2,
+                                  pretrained=c.encoder_pretrained and load_pretrained)
+                    if c.use_depth else None)
+        ch = (self.rgb if c.use_depth else self.ans.encoder).channels
         self.enc1, self.enc2, self.enc3 = _conv(2, w), _conv(w, 2 * w), _conv(2 * w, 4 * w)
         self.bottom = _conv(4 * w, 8 * w)
-        # fusion of RGB features (layer1: 64 ch, layer2: 128 ch) at 64, 32 and 16 cells
-        self.fuse1 = nn.Conv2d(2 * w + 64, 2 * w, 1)
-        self.fuse2 = nn.Conv2d(4 * w + 128, 4 * w, 1)
-        self.fuse3 = nn.Conv2d(8 * w + 128, 8 * w, 1)
+        # fusion of RGB features at strides 4 and 8 (ResNet-18 layer1: 64 ch, layer2: 128 ch)
+        # at 64, 32 and 16 cells
+        self.fuse1 = nn.Conv2d(2 * w + ch[0], 2 * w, 1)
+        self.fuse2 = nn.Conv2d(4 * w + ch[1], 4 * w, 1)
+        self.fuse3 = nn.Conv2d(8 * w + ch[1], 8 * w, 1)
         self.dec3 = _conv(8 * w + 4 * w, 4 * w)
         self.dec2 = _conv(4 * w + 2 * w, 2 * w)
         self.dec1 = _conv(2 * w + w, w)
@@ -110,11 +150,11 @@ class OccAnt(nn.Module):
             if projection is None or projection.shape[1:] != (2, MAP, MAP):
                 raise ValueError("OccAnt RGBD needs projection (B, 2, 128, 128), the depth "
                                  "projection's (occupied, explored)")
-            f1, f2 = self.rgb(normalize_rgb(rgb))[:2]
+            f1, f2 = self.rgb.encode(rgb)[:2]
             proj = projection
             self.last_projection_logits = None
         else:
-            feats = self.ans.encoder(normalize_rgb(rgb))
+            feats = self.ans.encoder.encode(rgb)
             f1, f2 = feats[:2]
             logits = self.ans.project(feats[-1])
             self.last_projection_logits = logits
@@ -159,5 +199,5 @@ def two_channel_to_classes(logits: torch.Tensor, threshold: float = 0.5) -> torc
     return out
 
 
-def config_dict(model: nn.Module) -> dict:
+def config_dict(model: nn.Module) -> dict[str, Any]:
     return asdict(model.config)

@@ -1,24 +1,37 @@
-"""IndoLayout (thesis chapter 5): ResNet-18 -> conv + max-pool to a 128-channel token grid ->
-one transformer block (4-head self-attention with a residual, learned positional embedding)
--> decoder (conv, BatchNorm, ReLU, upsample) -> 3 x 128 x 128 logits over {unknown,
-occupied, free}; and the patch discriminator used for its adversarial loss.
+"""IndoLayout (thesis chapter 5): an RGB encoder (ResNet-18 or EfficientNet-Lite0) -> conv
+(+ max-pool) to a 128-channel token grid -> one transformer block (4-head self-attention with
+a residual, learned positional embedding) -> decoder (conv, BatchNorm, ReLU, upsample) ->
+3 x 128 x 128 logits over {unknown, occupied, free}; and the patch discriminator used for its
+adversarial loss.
 
-Token grid: ResNet-18's layer4 has stride 32 and the max-pool halves it, so an input of
-S x S pixels gives (S / 64) x (S / 64) tokens: 8 x 8 = 64 tokens at 512 (the thesis), 4 x 4
-at 256, 2 x 2 at 128. The positional embedding is sized for the configured input.
+Token grid (``token_grid`` tokens per side): the encoder's features at stride
+``input_size / token_grid`` become the tokens, which must be 16, 32 or 64:
+
+* 64: the encoder's stride-32 output and a 2 x 2 max-pool. The thesis' 8 x 8 tokens at 512 px,
+  and the architecture of checkpoints saved before ``token_grid`` existed (2 x 2 tokens at
+  128 px: :meth:`IndoLayoutConfig.saved_defaults`).
+* 32: the stride-32 output, no pool (8 x 8 at 256 px).
+* 16: the encoder's last stage dilated instead of strided (output stride 16, same parameters),
+  no pool: the default, 8 x 8 = 64 tokens at 128 px.
+
+The positional embedding has ``token_grid ** 2`` entries; the decoder has log2(128 /
+token_grid) up-sampling stages with ``decoder_channels`` (padded with the last value).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import torch
 from torch import nn
 
-from indolayout.models.resnet import ResNet18, normalize_rgb
+from indolayout.models.encoders import build_encoder, check_encoder
 
 LAYOUT_SIZE = 128
+FEATURE_STRIDES = (16, 32, 64)
+LEGACY_DECODER_CHANNELS = (128, 128, 64, 64, 32, 32, 16)
 
 
 @dataclass(frozen=True)
@@ -29,15 +42,42 @@ class IndoLayoutConfig:
     token_channels: int = 128
     heads: int = 4
     attention: bool = True  # ablation switch: no attention
-    decoder_channels: tuple[int, ...] = (128, 128, 64, 64, 32, 32, 16)
+    decoder_channels: tuple[int, ...] = (128, 64, 32, 16)
+    encoder: str = "resnet18"          # see indolayout.models.encoders
+    encoder_pretrained: bool = False   # initialise the encoder with its packaged weights
+    token_grid: int = 8                # tokens per side (the thesis: 8 x 8)
 
     def __post_init__(self) -> None:
-        if self.input_size % 64 or self.input_size < 64:
-            raise ValueError(f"input_size must be a multiple of 64 (>= 64), got {self.input_size}")
+        check_encoder(self.encoder, self.encoder_pretrained)
+        g = self.token_grid
+        if g < 1 or LAYOUT_SIZE % g or g & (g - 1):
+            raise ValueError(f"token_grid must be a power of two <= {LAYOUT_SIZE}, got {g}")
+        stride = self.input_size / g
+        if stride not in FEATURE_STRIDES:
+            valid = [f"{self.input_size // s} (stride {s})" for s in FEATURE_STRIDES
+                     if self.input_size % s == 0]
+            raise ValueError(f"token_grid {g} at input_size {self.input_size} needs features at "
+                             f"stride {stride:g}; supported strides are {FEATURE_STRIDES}, i.e. "
+                             f"token grids {', '.join(valid) or 'none'} for this input size "
+                             "(input_size must be a multiple of 16)")
 
     @property
     def grid(self) -> int:
-        return self.input_size // 64
+        """Tokens per side."""
+        return self.token_grid
+
+    @property
+    def feature_stride(self) -> int:
+        """Input pixels per token: 16, 32 or 64."""
+        return self.input_size // self.token_grid
+
+    @staticmethod
+    def saved_defaults(saved: dict[str, Any]) -> dict[str, Any]:
+        """Values for fields missing from a saved config: what checkpoints written before the
+        field existed were built with (ResNet-18 from scratch, ``input_size / 64`` tokens)."""
+        return {"encoder": "resnet18", "encoder_pretrained": False,
+                "token_grid": int(saved.get("input_size", 128)) // 64,
+                "decoder_channels": LEGACY_DECODER_CHANNELS}
 
 
 class TransformerBlock(nn.Module):
@@ -69,13 +109,19 @@ class IndoLayout(nn.Module):
     """``forward(rgb)``: rgb (B, 3, S, S) float in [0, 1] -> (B, 3, 128, 128) logits over
     {unknown, occupied, free} (agent at the bottom-centre, facing up)."""
 
-    def __init__(self, config: IndoLayoutConfig | None = None) -> None:
+    def __init__(self, config: IndoLayoutConfig | None = None, *,
+                 load_pretrained: bool = True) -> None:
+        """``load_pretrained``: load the encoder's packaged weights when the config asks for
+        them (off when a checkpoint's state dict follows)."""
         super().__init__()
         self.config = c = config or IndoLayoutConfig()
-        self.encoder = ResNet18()
-        self.reduce = nn.Sequential(nn.Conv2d(512, c.token_channels, 3, padding=1, bias=False),
+        self.encoder = build_encoder(c.encoder, output_stride=min(c.feature_stride, 32),
+                                     pretrained=c.encoder_pretrained and load_pretrained)
+        pool = [nn.MaxPool2d(2)] if c.feature_stride == 64 else []
+        self.reduce = nn.Sequential(nn.Conv2d(self.encoder.channels[-1], c.token_channels, 3,
+                                              padding=1, bias=False),
                                     nn.BatchNorm2d(c.token_channels), nn.ReLU(inplace=True),
-                                    nn.MaxPool2d(2))
+                                    *pool)
         self.transformer = (TransformerBlock(c.token_channels, c.heads, c.grid ** 2)
                             if c.attention else None)
         stages = int(math.log2(LAYOUT_SIZE // c.grid))
@@ -89,14 +135,14 @@ class IndoLayout(nn.Module):
         if rgb.ndim != 4 or rgb.shape[1] != 3 or rgb.shape[-2:] != (s, s):
             raise ValueError(f"IndoLayout expects rgb of shape (B, 3, {s}, {s}), got "
                              f"{tuple(rgb.shape)}")
-        x = self.reduce(self.encoder(normalize_rgb(rgb))[-1])
+        x = self.reduce(self.encoder.encode(rgb)[-1])
         if self.transformer is not None:
             b, ch, h, w = x.shape
             t = self.transformer(x.flatten(2).transpose(1, 2))
             x = t.transpose(1, 2).reshape(b, ch, h, w)
         return self.head(self.decoder(x))
 
-    def to_config(self) -> dict:
+    def to_config(self) -> dict[str, Any]:
         return asdict(self.config)
 
 

@@ -16,12 +16,14 @@ class BasicBlock(nn.Module):
 
     expansion = 1
 
-    def __init__(self, inplanes: int, planes: int, stride: int = 1) -> None:
+    def __init__(self, inplanes: int, planes: int, stride: int = 1, dilation: int = 1,
+                 first_dilation: int | None = None) -> None:
         super().__init__()
-        self.conv1 = nn.Conv2d(inplanes, planes, 3, stride, 1, bias=False)
+        d1 = dilation if first_dilation is None else first_dilation
+        self.conv1 = nn.Conv2d(inplanes, planes, 3, stride, d1, dilation=d1, bias=False)
         self.bn1 = nn.BatchNorm2d(planes)
         self.relu = nn.ReLU(inplace=True)
-        self.conv2 = nn.Conv2d(planes, planes, 3, 1, 1, bias=False)
+        self.conv2 = nn.Conv2d(planes, planes, 3, 1, dilation, dilation=dilation, bias=False)
         self.bn2 = nn.BatchNorm2d(planes)
         self.downsample = None
         if stride != 1 or inplanes != planes:
@@ -38,10 +40,19 @@ class BasicBlock(nn.Module):
 class ResNet18(nn.Module):
     """ResNet-18 trunk (no classifier): ``forward`` returns the features of ``layer1`` ..
     ``layer4`` for an input (B, 3, H, W) normalised with ImageNet statistics:
-    (B, 64, H/4, W/4), (B, 128, H/8, W/8), (B, 256, H/16, W/16), (B, 512, H/32, W/32)."""
+    (B, 64, H/4, W/4), (B, 128, H/8, W/8), (B, 256, H/16, W/16), (B, 512, H/32, W/32);
+    :meth:`encode` takes RGB in [0, 1] instead.
 
-    def __init__(self) -> None:
+    ``output_stride=16`` runs ``layer4`` dilated (rate 2) instead of strided, DeepLab's
+    output stride 16: layer4 is then (B, 512, H/16, W/16), with the same parameters."""
+
+    channels: tuple[int, ...] = (64, 128, 256, 512)
+
+    def __init__(self, output_stride: int = 32) -> None:
         super().__init__()
+        if output_stride not in (16, 32):
+            raise ValueError(f"output_stride must be 16 or 32, got {output_stride}")
+        self.strides: tuple[int, ...] = (4, 8, 16, min(32, output_stride))
         self.conv1 = nn.Conv2d(3, 64, 7, 2, 3, bias=False)
         self.bn1 = nn.BatchNorm2d(64)
         self.relu = nn.ReLU(inplace=True)
@@ -49,7 +60,11 @@ class ResNet18(nn.Module):
         self.layer1 = nn.Sequential(BasicBlock(64, 64), BasicBlock(64, 64))
         self.layer2 = nn.Sequential(BasicBlock(64, 128, 2), BasicBlock(128, 128))
         self.layer3 = nn.Sequential(BasicBlock(128, 256, 2), BasicBlock(256, 256))
-        self.layer4 = nn.Sequential(BasicBlock(256, 512, 2), BasicBlock(512, 512))
+        if output_stride == 16:
+            self.layer4 = nn.Sequential(BasicBlock(256, 512, 1, dilation=2, first_dilation=1),
+                                        BasicBlock(512, 512, dilation=2))
+        else:
+            self.layer4 = nn.Sequential(BasicBlock(256, 512, 2), BasicBlock(512, 512))
         for m in self.modules():
             if isinstance(m, nn.Conv2d):
                 nn.init.kaiming_normal_(m.weight, mode="fan_out", nonlinearity="relu")
@@ -64,6 +79,12 @@ class ResNet18(nn.Module):
             x = layer(x)
             feats.append(x)
         return feats
+
+    def encode(self, rgb: torch.Tensor) -> list[torch.Tensor]:
+        """The encoder interface shared with
+        :class:`~indolayout.models.efficientnet_lite.EfficientNetLite0Features`: rgb
+        (B, 3, H, W) float in [0, 1] -> the four feature maps of :meth:`forward`."""
+        return self(normalize_rgb(rgb))
 
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
