@@ -6,10 +6,12 @@ sensor, A* plans on the planning map toward the goal, a local goal 0.25 m along 
 chosen and the local policy steers to it.
 
 Rules (OccAnt's navigator, REFERENCE section 5, with the details it leaves open chosen on
-``train`` houses; README "The agent"): 3 initial in-place turns; STOP when the estimated goal
-is within 0.15 m (OccAnt: 0.2; see ``NavigatorConfig.stop_distance``); replan every 25 steps,
-when the local goal is reached, or when the local goal or the path just ahead stops being
-traversable (a collision does not force a replan by itself). Collisions as in OccAnt: every
+``train`` houses; README "The agent"): 3 initial in-place turns (toward the goal's side); STOP when the estimated goal
+is within 0.15 m (OccAnt: 0.2; see ``NavigatorConfig.stop_distance``); the local goal is the
+farthest point of the plan within 1 m in a straight line of sight (OccAnt: 0.25 m along the
+plan; ``PlanConfig.local_goal_max = 0`` restores it); replan every 25 steps, when the local
+goal is reached, or when the local goal, the straight way to it or the path just ahead stops
+being traversable (a collision does not force a replan by itself). Collisions as in OccAnt: every
 forward step updates the patch width (1 after a step that moved at least a cell, 2 wider, up
 to 9, after one that moved less); a step shorter than 0.7 x its length marks a patch 2 cells
 deep just ahead of the body; patches stay for the whole episode and block the planning map
@@ -34,7 +36,8 @@ from typing import Any
 import numpy as np
 
 from agents.global_map import GlobalMapConfig, global_grid, probs_to_channels, register
-from agents.local_policy import MOVE_FORWARD, TURN_LEFT, HeuristicLocalPolicy, LocalPolicy
+from agents.local_policy import (MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, HeuristicLocalPolicy,
+                                 LocalPolicy, heading_error)
 from agents.mappers import Mapper
 from agents.planning import PlanConfig, Planner
 from agents.pose_correction import PoseCorrectionConfig, compose_increment, match_pose
@@ -54,6 +57,9 @@ class NavigatorConfig:
     # straight line (0.2 m stopped 5 of 90 oracle episodes at 0.20-0.21 m)
     stop_distance: float = 0.15
     initial_turns: int = 3
+    # OccAnt turns left; turning toward the goal's side maps the way it will take and saves
+    # turning back (chosen on train houses)
+    initial_turns_toward_goal: bool = True
     replan_every: int = 25
     local_goal_distance: float = 0.25        # m along the path
     reach_distance: float = 0.15             # m, the local goal counts as reached
@@ -66,6 +72,9 @@ class NavigatorConfig:
     stuck_collisions: int = 6                # this many collisions ...
     stuck_window: int = 20                   # ... within this many steps: escape
     forget_after: int = 30                   # steps; boxed in: forget older collision marks
+    # per plan, also plan on the collision marks alone and count whether the mapper's map
+    # changed the local goal (the episode records' mapper_changed_plans); costs one A*
+    measure_mapper: bool = True
     agent_radius: float = 0.1                # m, for the visited mask and the patch offset
     map: GlobalMapConfig = field(default_factory=GlobalMapConfig)
     plan: PlanConfig = field(default_factory=PlanConfig)
@@ -100,6 +109,11 @@ class NavigatorState:
     collision_steps: list[int] = field(default_factory=list)  # steps of recent collisions
     patches: list[tuple[int, np.ndarray]] = field(default_factory=list)  # (step, (K, 2) cells)
     escapes: int = 0
+    initial_turn: int = TURN_LEFT            # the direction of the initial turns
+    plans: int = 0                           # successful plans ...
+    mapper_changed_plans: int = 0            # ... whose local goal the mapper's map changed
+    mapper_cells: int = 0                    # summed over plans: mapper obstacle cells ...
+    collision_cells: int = 0                 # ... and collision cells in the planning window
     last_local_map: np.ndarray | None = None  # (3, 128, 128) the mapper's last prediction
 
 
@@ -142,8 +156,11 @@ class Navigator:
 
     def _choose(self, pose: np.ndarray) -> int:
         st, cfg = self.state, self.config
-        if st.step <= cfg.initial_turns:
-            return TURN_LEFT
+        if st.step <= cfg.initial_turns:  # look around first, toward the goal's side
+            if st.step == 1:
+                st.initial_turn = (TURN_RIGHT if cfg.initial_turns_toward_goal
+                                   and heading_error(pose, st.goal_xy) < 0 else TURN_LEFT)
+            return st.initial_turn
         if np.hypot(*(st.goal_xy - pose[:2])) < cfg.stop_distance:
             return STOP
         if self._needs_plan(pose):
@@ -228,6 +245,9 @@ class Navigator:
             return True
         if self.planner.is_blocked(st, st.local_goal):
             return True
+        if self.planner.config.local_goal_max > 0 and self.planner.segment_blocked(
+                st, pose[:2], st.local_goal):
+            return True
         return bool(st.collided and st.path is not None
                     and self.planner.path_blocked(st, st.path, pose[:2]))
 
@@ -247,6 +267,8 @@ class Navigator:
             st.path, st.mode = path, "plan"
             st.local_goal = self.planner.local_goal(path, pose[:2], cfg.local_goal_distance,
                                                     st.goal_xy)
+            if cfg.measure_mapper:
+                self._measure_mapper(pose)
             return
         st.plan_failures += 1
         if st.step - st.last_recovery < cfg.recovery_every and st.local_goal is not None:
@@ -261,6 +283,24 @@ class Navigator:
         st.last_recovery = st.step
         self._hold(recovery, "recovery")
 
+    def _measure_mapper(self, pose: np.ndarray) -> None:
+        """Count the plan, the obstacle cells it saw by source, and whether the local goal
+        would differ (> 0.1 m) on the collision marks alone: the mapper's share in steering."""
+        st, cfg = self.state, self.config
+        st.plans += 1
+        st.mapper_cells += self.planner.last_cells[0]
+        st.collision_cells += self.planner.last_cells[1]
+        saved = self.planner.last_traversable, self.planner.last_cells
+        blind = self.planner.plan(st, pose[:2], st.goal_xy, use_map=False)
+        changed = blind is None
+        if blind is not None:
+            self.planner.last_traversable = None  # the blind plan: 0.25 m along its path
+            other = self.planner.local_goal(blind, pose[:2], cfg.local_goal_distance, st.goal_xy)
+            near = self.planner.local_goal(st.path, pose[:2], cfg.local_goal_distance, st.goal_xy)
+            changed = bool(np.hypot(*(other - near)) > 0.1)
+        self.planner.last_traversable, self.planner.last_cells = saved
+        st.mapper_changed_plans += int(changed)
+
     def _hold(self, target: tuple[np.ndarray, np.ndarray], mode: str) -> None:
         """Steer to a recovery / escape goal for up to ``recovery_every`` steps."""
         st = self.state
@@ -270,9 +310,9 @@ class Navigator:
 
 def navigator_config(overrides: dict[str, Any] | None = None) -> NavigatorConfig:
     """A :class:`NavigatorConfig` with ``overrides`` applied: flat keys for its own fields
-    (``{"stop_distance": 0.2}``), dotted keys for the nested ones (``{"plan.dilate_cells": 2,
+    (``{"stop_distance": 0.2}``), dotted keys for the nested ones (``{"plan.block_cells": 2,
     "map.aggregation": "max"}``). String values are converted to the field's type, so the
-    pairs of a command line (``--nav plan.dilate_cells=2``) can be passed as they are."""
+    pairs of a command line (``--nav plan.block_cells=2``) can be passed as they are."""
     top: dict[str, Any] = {}
     nested: dict[str, dict[str, Any]] = {}
     for key, value in (overrides or {}).items():

@@ -44,34 +44,7 @@ GOAL_FREE_RADIUS_CELLS: int = round((GOAL_FREE_SIDE / GLOBAL_MAP_RESOLUTION - 1)
 _SQRT2 = math.sqrt(2.0)
 
 
-# --- planning map ---------------------------------------------------------------------------
-
-def disk_kernel(radius_cells: int) -> np.ndarray:
-    """Bool ``(2r + 1, 2r + 1)`` disk: offsets with ``dr^2 + dc^2 <= r^2`` (r = 1: a cross)."""
-    r = int(radius_cells)
-    d = np.arange(-r, r + 1)
-    return (d[:, None] ** 2 + d[None, :] ** 2) <= r * r
-
-
-def dilate(mask: np.ndarray, radius_cells: int) -> np.ndarray:
-    """Bool ``(H, W)`` ``mask`` grown by a disk of ``radius_cells`` (0: a copy)."""
-    m = np.asarray(mask, dtype=bool)
-    if radius_cells <= 0:
-        return m.copy()
-    import cv2  # local import: only the planning map needs OpenCV
-    kernel = disk_kernel(radius_cells).astype(np.uint8)
-    return cv2.dilate(m.view(np.uint8), kernel).astype(bool)
-
-
-def _check_mask(name: str, mask: np.ndarray | None, shape: tuple[int, ...]) -> np.ndarray | None:
-    """``mask`` as a bool array of ``shape`` (None passes through); a clear error otherwise."""
-    if mask is None:
-        return None
-    m = np.asarray(mask)
-    if m.shape != shape:
-        raise ValueError(f"{name} has shape {m.shape}, expected the obstacles' {shape}")
-    return m.astype(bool, copy=False)
-
+# --- goal square ---------------------------------------------------------------------------
 
 def goal_square(shape: tuple[int, int], goal_cell: Cell, half_size: int) -> tuple[slice, slice]:
     """Index of the ``(2 * half_size + 1)``-cell square around ``goal_cell``, clipped to
@@ -81,56 +54,6 @@ def goal_square(shape: tuple[int, int], goal_cell: Cell, half_size: int) -> tupl
     rows = slice(min(max(r - h, 0), shape[0]), max(min(r + h + 1, shape[0]), 0))
     cols = slice(min(max(c - h, 0), shape[1]), max(min(c + h + 1, shape[1]), 0))
     return rows, cols
-
-
-def build_planning_map(obstacles: np.ndarray, visited: np.ndarray | None = None,
-                       collisions: np.ndarray | None = None, goal_cell: Cell | None = None,
-                       goal_free_radius_cells: int = GOAL_FREE_RADIUS_CELLS,
-                       dilate_cells: int = 1, goal_clear_radius_cells: int = 0) -> np.ndarray:
-    """The traversable map A* plans on (REFERENCE section 5), rules applied in this order,
-    later ones winning:
-
-    1. only ``obstacles`` block (unknown counts as free), grown by ``dilate_cells``
-       (a disk: with 3 cells at 0.05 m, path cell centres keep >= 0.2 m from an obstacle
-       cell's centre, i.e. the 0.1 m body radius plus the half cells of both);
-    2. within ``goal_clear_radius_cells`` of ``goal_cell`` (a square; OccAnt's 11 x 11 with
-       5) the dilation is lifted, so a goal close to a wall stays reachable;
-    3. the square of half-size ``goal_free_radius_cells`` around ``goal_cell`` is forced free
-       (2 cells: 0.25 m at 0.05 m per cell), mapped obstacles included;
-    4. ``collisions`` cells are forced occupied (a collision is evidence that no map
-       overrides, not even the goal square);
-    5. ``visited`` cells are forced free: the agent's body stood there, so its centre fits
-       (as in ANS / OccAnt, where the visited map wins over the collision map); this keeps
-       the way back open when collision marks close a dead end.
-
-    Args:
-        obstacles: bool (H, W) obstacle cells (e.g. ``planning.obstacle_mask``).
-        visited, collisions: bool (H, W) or None.
-        goal_cell: ``(row, col)`` or None (no goal squares).
-        goal_free_radius_cells: half-size of the forced-free goal square, cells.
-        dilate_cells: obstacle dilation radius, cells (0: none).
-        goal_clear_radius_cells: half-size of the square without dilation, cells (0: none).
-
-    Returns:
-        bool (H, W): True where the agent may go.
-    """
-    obs = np.asarray(obstacles)
-    if obs.ndim != 2:
-        raise ValueError(f"obstacles must be a 2-D bool grid, got shape {obs.shape}")
-    obs = obs.astype(bool, copy=False)
-    traversable = ~dilate(obs, dilate_cells)
-    vis = _check_mask("visited", visited, obs.shape)
-    col = _check_mask("collisions", collisions, obs.shape)
-    if goal_cell is not None and goal_clear_radius_cells > 0:
-        square = goal_square(obs.shape, goal_cell, goal_clear_radius_cells)
-        traversable[square] = ~obs[square]
-    if goal_cell is not None:
-        traversable[goal_square(obs.shape, goal_cell, goal_free_radius_cells)] = True
-    if col is not None:
-        traversable[col] = False
-    if vis is not None:
-        traversable[vis] = True
-    return traversable
 
 
 # --- A* -------------------------------------------------------------------------------------
@@ -288,7 +211,7 @@ def astar(traversable: np.ndarray, start: Cell, goal: Cell) -> np.ndarray | None
     """Shortest 8-connected path on a grid (see the module docstring for the movement model).
 
     Args:
-        traversable: bool (H, W), True where the agent may go (:func:`build_planning_map`).
+        traversable: bool (H, W), True where the agent may go.
         start, goal: ``(row, col)`` cells inside the grid.
 
     Returns:

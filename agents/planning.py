@@ -1,6 +1,10 @@
 """The navigator's use of the planner: plan on a window of the global map, turn a path into
 a local goal, detect a blocked local goal, and pick a recovery goal when planning fails.
 
+Plans are cheapest paths on the clearance costmap (:mod:`agents.costmap`): cells within
+``block_cells`` of an obstacle or collision cell are blocked, costs rise toward obstacles up
+to ``radius_cells``, so paths centre themselves in tight gaps and keep clear in the open.
+
 A* runs on the window spanned by the agent, the goal and every explored cell, grown by
 ``margin`` metres (clipped to the map), not on the whole 961 x 961 map: unknown cells count
 as free, so a path leaving that window through unknown space would only be longer, and the
@@ -14,7 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from agents.planner import GOAL_FREE_RADIUS_CELLS, astar, build_planning_map, path_length
+from agents.costmap import astar_cost, clearance_costmap
+from agents.planner import GOAL_FREE_RADIUS_CELLS
 from pointnav_env.conventions import GridSpec
 
 
@@ -23,21 +28,22 @@ class PlanConfig:
     """Planning-map and A* rules. Chosen on ``train`` houses (README, "The agent")."""
 
     obstacle_threshold: float = 0.6   # obstacle = P(occ|exp) > t and P(exp) > t
-    # clearance: plan with obstacles dilated by ``dilate_cells`` (3 cells = 0.15 m, so path
-    # cells keep the 0.1 m body clear of the 5 cm obstacle cells); fall back to
-    # ``fallback_dilate_cells`` when that finds no path or one at least
-    # ``fallback_extra_length`` m longer (a doorway that only the thinner margin opens)
-    dilate_cells: int = 3
-    fallback_dilate_cells: int = 2
-    fallback_extra_length: float = 1.0  # m
-    # when neither finds a path (a pocket the agent walked into), a last try with this one
-    last_resort_dilate_cells: int = 1
-    goal_clear_cells: int = 5         # half-size of the undilated square at the goal (11 x 11)
+    # clearance costmap (agents.costmap), cells of 0.05 m: blocked within 2 cells (0.1 m, the
+    # body radius), costlier up to 4.5 cells (0.225 m), at most 1 + weight per cell right at
+    # the blocked margin; when that finds no path (a pocket the agent walked into, a gap the
+    # max-pooled map narrowed), once more blocked within ``last_resort_block_cells`` only
+    block_cells: float = 2.0
+    last_resort_block_cells: float = 1.0
+    radius_cells: float = 4.5
+    clearance_weight: float = 4.0
     margin: float = 3.0               # m around the agent-goal box
     # local goal: the farthest path point up to ``local_goal_max`` m away that the agent sees
-    # in a straight line on the planning map (at least the navigator's local_goal_distance);
+    # in a straight line over cells of cost <= ``sight_max_cost`` (3 cells, 0.15 m, from
+    # obstacles), at least the navigator's local_goal_distance along the path;
     # 0 = always local_goal_distance along the path (OccAnt's rule)
     local_goal_max: float = 1.0
+    sight_max_cost: float = 2.0
+    body_cells: float = 2.0           # the body radius in cells: "blocked" for local policies
     recovery_radius: float = 0.5      # m, recovery goals lie within this of the agent ...
     recovery_min_distance: float = 0.2  # m, ... and at least this far (not under its nose)
     recovery_candidates: int = 10
@@ -67,6 +73,8 @@ class Planner:
         self.grid, self.config = grid, config or PlanConfig()
         # (traversable window, its (row, col) offset) of the last successful plan
         self.last_traversable: tuple[np.ndarray, np.ndarray] | None = None
+        # (mapper obstacle cells, collision cells) in the window of the last plan
+        self.last_cells: tuple[int, int] = (0, 0)
 
     def cell(self, xy: np.ndarray) -> np.ndarray:
         """The grid cell of a start-frame point, clipped into the grid."""
@@ -80,26 +88,34 @@ class Planner:
         hi = np.minimum(hi, np.array(self.grid.shape))
         return int(lo[0]), int(hi[0]), int(lo[1]), int(hi[1])
 
-    def traversable(self, state: Any, window: tuple[int, int, int, int],
-                    goal_cell: np.ndarray | None, dilate_cells: int | None = None) -> np.ndarray:
-        """The planning map (REFERENCE section 5) on a window (r0, r1, c0, c1), obstacles
-        dilated by ``dilate_cells`` (default ``config.dilate_cells``)."""
+    def costmap(self, state: Any, window: tuple[int, int, int, int],
+                goal_cell: np.ndarray | None, block_cells: float | None = None,
+                use_map: bool = True) -> np.ndarray:
+        """The clearance costmap (float32, ``inf`` = blocked) on a window (r0, r1, c0, c1):
+        mapped obstacles (REFERENCE section 5: P(occ) > t and P(exp) > t; unknown is free)
+        and collision cells push costs up, visited cells cost 1, the goal square is free.
+        ``use_map=False`` leaves the mapper's obstacles out (collision marks only)."""
         r0, r1, c0, c1 = window
-        obstacles = obstacle_mask(state.global_map[:, r0:r1, c0:c1], self.config.obstacle_threshold)
-        collisions = state.collisions[r0:r1, c0:c1]
-        goal = None if goal_cell is None else (int(goal_cell[0] - r0), int(goal_cell[1] - c0))
-        d = self.config.dilate_cells if dilate_cells is None else dilate_cells
-        # collision cells are obstacles the agent touched: dilated by its radius like the
-        # mapped ones (so paths keep clear of them), then kept blocked even where visited
-        return build_planning_map(obstacles | collisions, state.visited[r0:r1, c0:c1],
-                                  collisions, goal, GOAL_FREE_RADIUS_CELLS, d,
-                                  self.config.goal_clear_cells)
-
-    def plan(self, state: Any, xy: np.ndarray, goal_xy: np.ndarray) -> np.ndarray | None:
-        """A* path (K, 2) of global cells from the agent to the goal, or None: with the full
-        clearance, or the fallback clearance when that one is blocked or
-        ``fallback_extra_length`` m shorter."""
         cfg = self.config
+        obstacles = obstacle_mask(state.global_map[:, r0:r1, c0:c1], cfg.obstacle_threshold)
+        if not use_map:
+            obstacles = np.zeros_like(obstacles)
+        goal = None if goal_cell is None else (int(goal_cell[0] - r0), int(goal_cell[1] - c0))
+        return clearance_costmap(obstacles, state.visited[r0:r1, c0:c1],
+                                 state.collisions[r0:r1, c0:c1], goal, GOAL_FREE_RADIUS_CELLS,
+                                 cfg.block_cells if block_cells is None else block_cells,
+                                 cfg.radius_cells, cfg.clearance_weight)
+
+    def traversable(self, state: Any, window: tuple[int, int, int, int],
+                    goal_cell: np.ndarray | None, block_cells: float | None = None) -> np.ndarray:
+        """Bool: where the costmap is finite (blocked within ``block_cells``)."""
+        return np.isfinite(self.costmap(state, window, goal_cell, block_cells))
+
+    def plan(self, state: Any, xy: np.ndarray, goal_xy: np.ndarray, use_map: bool = True
+             ) -> np.ndarray | None:
+        """Cheapest path (K, 2) of global cells from the agent to the goal on the costmap,
+        or None. ``use_map=False`` plans on the collision marks alone (to measure what the
+        mapper changes)."""
         start, goal = self.cell(xy), self.cell(goal_xy)
         lo, hi = np.minimum(start, goal), np.maximum(start, goal)
         rows = np.flatnonzero(state.global_map[1].any(axis=1))
@@ -110,20 +126,19 @@ class Planner:
         window = self._window(lo, hi)
         off = np.array([window[0], window[2]])
         s, g = tuple(int(v) for v in start - off), tuple(int(v) for v in goal - off)
-        res = self.grid.resolution
-        best, best_trav = None, None
-        for d in dict.fromkeys((cfg.dilate_cells, cfg.fallback_dilate_cells,
-                                cfg.last_resort_dilate_cells)):
-            if best is not None and d == cfg.last_resort_dilate_cells:
-                break  # the last resort only when nothing else found a path
-            trav = self.traversable(state, window, goal, d)
-            path = astar(trav, s, g)
-            if path is None:
-                continue
-            if best is None or (path_length(best) - path_length(path)) * res >= cfg.fallback_extra_length:
-                best, best_trav = path, trav
-        self.last_traversable = None if best is None else (best_trav, off)
-        return None if best is None else best + off
+        cost = self.costmap(state, window, goal, use_map=use_map)
+        path = astar_cost(cost, s, g)
+        if path is None and self.config.last_resort_block_cells < self.config.block_cells:
+            cost = self.costmap(state, window, goal, self.config.last_resort_block_cells, use_map)
+            path = astar_cost(cost, s, g)
+        if not use_map:
+            return None if path is None else path + off
+        self.last_cells = (int(obstacle_mask(state.global_map[:, window[0]:window[1],
+                                                             window[2]:window[3]],
+                                             self.config.obstacle_threshold).sum()),
+                           int(state.collisions[window[0]:window[1], window[2]:window[3]].sum()))
+        self.last_traversable = None if path is None else (cost <= self.config.sight_max_cost, off)
+        return None if path is None else path + off
 
     def local_goal(self, path: np.ndarray, xy: np.ndarray, distance: float,
                    goal_xy: np.ndarray) -> np.ndarray:
@@ -152,28 +167,40 @@ class Planner:
 
     def is_blocked(self, state: Any, xy: np.ndarray) -> bool:
         """Whether the cell of ``xy`` is no longer traversable: a collision cell, or within
-        the fallback clearance of an obstacle, and not visited."""
+        ``block_cells`` of an obstacle, and not visited."""
         here = self.cell(xy)
-        k = self.config.fallback_dilate_cells + 1
+        k = int(np.ceil(self.config.block_cells)) + 1
         lo = np.maximum(here - k, 0)
         hi = np.minimum(here + k + 1, np.array(self.grid.shape))
         window = (int(lo[0]), int(hi[0]), int(lo[1]), int(hi[1]))
-        trav = self.traversable(state, window, None, self.config.fallback_dilate_cells)
+        trav = self.traversable(state, window, None)
         return not bool(trav[here[0] - lo[0], here[1] - lo[1]])
+
+    def segment_blocked(self, state: Any, xy: np.ndarray, target: np.ndarray) -> bool:
+        """Whether the straight way from ``xy`` to ``target`` (start frame, m) now crosses a
+        blocked cell (checked every step: the map grows as the agent turns, and a local goal
+        chosen in sight may no longer be)."""
+        a, b = self.cell(xy), self.cell(target)
+        k = int(np.ceil(self.config.block_cells)) + 1
+        lo = np.maximum(np.minimum(a, b) - k, 0)
+        hi = np.minimum(np.maximum(a, b) + k + 1, np.array(self.grid.shape))
+        window = (int(lo[0]), int(hi[0]), int(lo[1]), int(hi[1]))
+        trav = self.traversable(state, window, None)
+        return not _segment_clear(trav, a - lo, b - lo)
 
     def path_blocked(self, state: Any, path: np.ndarray, xy: np.ndarray, radius_cells: int = 8
                      ) -> bool:
-        """Whether a path (K, 2) of global cells crosses a cell that is no longer traversable
-        (fallback clearance) within ``radius_cells`` of the agent's cell."""
+        """Whether a path (K, 2) of global cells crosses a cell that is now blocked within
+        ``radius_cells`` of the agent's cell."""
         here = self.cell(xy)
         near = path[np.abs(path - here).max(axis=1) <= radius_cells]
         if len(near) == 0:
             return False
-        lo = np.maximum(near.min(axis=0) - self.config.fallback_dilate_cells - 1, 0)
-        hi = np.minimum(near.max(axis=0) + self.config.fallback_dilate_cells + 2,
-                        np.array(self.grid.shape))
+        k = int(np.ceil(self.config.block_cells)) + 1
+        lo = np.maximum(near.min(axis=0) - k, 0)
+        hi = np.minimum(near.max(axis=0) + k + 1, np.array(self.grid.shape))
         window = (int(lo[0]), int(hi[0]), int(lo[1]), int(hi[1]))
-        trav = self.traversable(state, window, None, self.config.fallback_dilate_cells)
+        trav = self.traversable(state, window, None)
         # the agent's own cell may sit inside a fresh patch's dilation: only cells ahead count
         ahead = near[np.abs(near - here).max(axis=1) >= 1]
         return bool((~trav[ahead[:, 0] - lo[0], ahead[:, 1] - lo[1]]).any()) if len(ahead) else False
@@ -192,9 +219,9 @@ class Planner:
         here = self.cell(xy)
         window = self._window(here, here)
         r0, _, c0, _ = window
-        trav = self.traversable(state, window, None, cfg.fallback_dilate_cells)
+        cost = self.costmap(state, window, None)
         g = state.global_map[:, window[0]:window[1], window[2]:window[3]]
-        ok = trav & (g[1] > cfg.obstacle_threshold)
+        ok = np.isfinite(cost) & (g[1] > cfg.obstacle_threshold)
         cells = np.argwhere(ok) + np.array([r0, c0])
         pts = self.grid.cell_to_world(cells)
         d = pts - np.asarray(xy, float)
@@ -207,20 +234,22 @@ class Planner:
         off = np.array([r0, c0])
         start = tuple(int(v) for v in here - off)
         for k in rng.permutation(order):
-            path = astar(trav, start, tuple(int(v) for v in cells[k] - off))
+            path = astar_cost(cost, start, tuple(int(v) for v in cells[k] - off))
             if path is not None:
                 return pts[k], path + off
         return None
 
     def blocked_around(self, state: Any, xy: np.ndarray, half: int
                        ) -> tuple[np.ndarray, GridSpec]:
-        """(blocked bool (2 half + 1, 2 half + 1), its GridSpec): the complement of the
-        planning map (without a goal square) in a window centred on the agent's cell."""
+        """(blocked bool (2 half + 1, 2 half + 1), its GridSpec): cells within the body radius
+        (``body_cells``) of an obstacle or collision cell, as the waypoint env's
+        non-navigable cells that local policies are trained on, in a window centred on the
+        agent's cell."""
         here = self.cell(xy)
         lo = np.maximum(here - half, 0)
         hi = np.minimum(here + half + 1, np.array(self.grid.shape))
         window = (int(lo[0]), int(hi[0]), int(lo[1]), int(hi[1]))
-        trav = self.traversable(state, window, None)
+        trav = self.traversable(state, window, None, self.config.body_cells)
         res = self.grid.resolution
         sub = GridSpec(x_min=self.grid.x_min + lo[1] * res, y_max=self.grid.y_max - lo[0] * res,
                        resolution=res, shape=trav.shape)

@@ -34,9 +34,11 @@ from tqdm import tqdm
 from agents.mappers import MAPPERS, make_mapper
 from agents.navigator import NavigatorConfig, navigator_config
 from experiments.pointnav_runner import FOLLOWER, PPO_AGENT, RunSpec, run_tasks, sensors_for
-from experiments.report import write_table
+from experiments.pointnav_stats import bootstrap_ci, paired_comparisons
+from experiments.report import markdown_table, write_csv, write_table
 from pointnav_env.episodes import generate_split_episodes, load_episodes, save_episodes
 from pointnav_env.provenance import write_json
+from pointnav_env.shipped_episodes import shipped_episode_file
 
 DIFFICULTIES = ("easy", "medium", "hard")
 LABELS = {FOLLOWER: "shortest-path follower", PPO_AGENT: "end-to-end PPO (RGB)", "oracle": "oracle map", "depth": "depth projection",
@@ -98,7 +100,7 @@ def parse(argv: list[str] | None) -> PointNavConfig:
                    help="slide along obstacles on a blocked forward step (Habitat-lab's "
                         "default); off: a blocked step stops at the obstacle (OccAnt's setting)")
     p.add_argument("--nav", action="append", default=[], metavar="KEY=VALUE",
-                   help="navigator setting, repeatable (e.g. plan.dilate_cells=2, "
+                   help="navigator setting, repeatable (e.g. plan.block_cells=2, "
                         "map.aggregation=max, stuck_collisions=8); see agents/navigator.py")
     p.add_argument("--agent", action="append", default=[],
                    help="extra agents: ppo (the end-to-end PPO baseline; --checkpoint ppo=PATH)")
@@ -165,17 +167,25 @@ def agent_names(cfg: PointNavConfig) -> list[str]:
 
 
 def episodes_for(cfg: PointNavConfig) -> list:
-    """The run's episodes (generated once, then read back from ``episodes.json.gz``)."""
+    """The run's episodes: read back from the run's ``episodes.json.gz``, else the shipped
+    file for these parameters (``pointnav_env.shipped_episodes``), else generated with
+    Habitat's rules; saved into the run folder either way."""
     path = Path(cfg.out) / "episodes.json.gz"
     if path.exists():
         eps = load_episodes(path)
         if len(eps) == 3 * cfg.episodes_per_difficulty:
             return eps
-    eps = generate_split_episodes(cfg.split, cfg.episodes_per_difficulty,
-                                  num_scenes=cfg.num_scenes, seed=cfg.seed)
+    shipped = shipped_episode_file(cfg.split, cfg.num_scenes, cfg.episodes_per_difficulty,
+                                   cfg.seed)
+    if shipped is not None:
+        eps = load_episodes(shipped)
+    else:
+        eps = generate_split_episodes(cfg.split, cfg.episodes_per_difficulty,
+                                      num_scenes=cfg.num_scenes, seed=cfg.seed)
     if not eps:
         raise ValueError(f"split {cfg.split!r} gave no episodes")
-    save_episodes(path, eps, metadata={"split": cfg.split, "seed": cfg.seed})
+    save_episodes(path, eps, metadata={"split": cfg.split, "seed": cfg.seed,
+                                       "shipped": shipped.name if shipped else None})
     return eps
 
 
@@ -195,8 +205,9 @@ def _median(values: list) -> float:
     return float(np.median(v)) if v else float("nan")
 
 
-def summarize(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Rows (difficulty, agent) with success, SPL, SoftSPL, time and counts."""
+def summarize(records: list[dict[str, Any]], seed: int = 0) -> list[dict[str, Any]]:
+    """Rows (difficulty, agent) with success and SPL (with 95 % bootstrap intervals),
+    SoftSPL, time, collisions and counts."""
     groups: dict[tuple[str, str], list] = defaultdict(list)
     for r in records:
         groups[(r["difficulty"], r["agent"])].append(r)
@@ -209,9 +220,13 @@ def summarize(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
             if not g:
                 continue
             ok = [r for r in g if r.get("error") is None]
+            success, spl = [r["success"] for r in g], [r["spl"] for r in g]
+            s_lo, s_hi = bootstrap_ci(success, seed=seed)
+            p_lo, p_hi = bootstrap_ci(spl, seed=seed)
             rows.append({"difficulty": diff, "agent": label(agent), "key": agent,
-                         "success": float(np.mean([r["success"] for r in g])),
-                         "spl": float(np.mean([r["spl"] for r in g])),
+                         "success": float(np.mean(success)), "success_lo": s_lo,
+                         "success_hi": s_hi,
+                         "spl": float(np.mean(spl)), "spl_lo": p_lo, "spl_hi": p_hi,
                          "soft_spl": float(np.mean([r["soft_spl"] for r in g])),
                          "time": float(np.mean([r["steps"] for r in ok])) if ok else float("nan"),
                          "collisions": float(np.mean([r.get("collisions", 0) for r in ok]))
@@ -264,23 +279,47 @@ def main(argv: list[str] | None = None) -> int:
         bar.set_postfix({a[:10]: f"{s:.2f}" for a, s in succ.items()})
         bar.update(1)
     bar.close()
-    rows = summarize([r for a in agents for r in records[a]])
+    all_records = [r for a in agents for r in records[a]]
+    rows = summarize(all_records, cfg.seed)
+    for r in rows:  # the markdown cells: mean [95 % interval]
+        r["success_ci"] = f"{r['success']:.2f} [{r['success_lo']:.2f}, {r['success_hi']:.2f}]"
+        r["spl_ci"] = f"{r['spl']:.2f} [{r['spl_lo']:.2f}, {r['spl_hi']:.2f}]"
+    paired = paired_comparisons(all_records, [a for a in agents if a != FOLLOWER], cfg.seed)
+    for r in paired:
+        r["pair"] = f"{label(r['a'])} vs {label(r['b'])}"
+        r["spl_diff_ci"] = f"{r['spl_diff']:+.3f} [{r['spl_diff_lo']:+.3f}, {r['spl_diff_hi']:+.3f}]"
+    paired_md = ""
+    if paired:
+        paired_md = ("\n## Paired comparisons (same episodes)\n\n" + markdown_table(
+            [r for r in paired if r["difficulty"] == "overall"] +
+            [r for r in paired if r["difficulty"] != "overall"],
+            ["difficulty", "pair", "success_a", "success_b", "only_a", "only_b", "mcnemar_p",
+             "spl_diff_ci", "spl_p"],
+            ["difficulty", "A vs B", "success A", "success B", "only A", "only B",
+             "McNemar p", "SPL A - B [95 % CI]", "paired bootstrap p"]) +
+            "\nOnly A / only B: episodes solved by one agent and not the other; McNemar's "
+            "exact test on them, and a paired bootstrap (2,000 resamples of episodes) of the "
+            "SPL difference.\n")
+        write_csv(out / "pointnav_paired.csv", paired)
     write_table(out, "pointnav", rows,
-                ["difficulty", "agent", "success", "spl", "soft_spl", "time", "collisions",
-                 "episodes", "errors"],
+                ["difficulty", "agent", "success_ci", "spl_ci", "soft_spl", "time", "collisions",
+                 "mapper_ms", "episodes", "errors"],
                 resolved, "PointNav by difficulty (Table 6.3)",
-                ["difficulty", "agent", "success", "SPL", "SoftSPL", "time (steps)",
-                 "collisions", "episodes", "errors"],
+                ["difficulty", "agent", "success [95 % CI]", "SPL [95 % CI]", "SoftSPL",
+                 "time (steps)", "collisions", "mapper ms/step", "episodes", "errors"],
                 notes=f"{cfg.episodes_per_difficulty} episodes per difficulty on {cfg.num_scenes} "
                       f"'{cfg.split}' houses, seed {cfg.seed}; max {cfg.max_steps} steps; noise "
                       f"multipliers: actuation {cfg.noise:g}, odometry {cfg.odometry_noise:g}; local "
                       f"goals {cfg.local_goal_distance:g} m ahead on the plan; pose correction "
                       f"{'on' if cfg.pose_correction else 'off'}; sliding "
                       f"{'on' if cfg.sliding else 'off'}"
-                      + (f"; navigator overrides {cfg.nav}" if cfg.nav else "") + ". Agent "
+                      + (f"; navigator overrides {cfg.nav}" if cfg.nav else "") + ". Intervals: "
+                      "95 % percentile bootstrap over episodes. Agent "
                       "work per step (mapper excluded), median ms: " + ", ".join(
                           f"{r['key']} {r['agent_ms']:.1f}" for r in rows
-                          if r["difficulty"] == "overall" and r["key"] != FOLLOWER) + ".")
+                          if r["difficulty"] == "overall" and r["key"] != FOLLOWER) + "."
+                      + paired_md,
+                extra={"paired": paired})
     print((out / "pointnav.md").read_text())
     return 0
 

@@ -119,7 +119,8 @@ def run_episode(env, agent, episode: PointNavEpisode, max_steps: int,
     if pose_error is not None:
         rec["agent_pose_error"] = pose_error
     state = getattr(agent, "state", None)
-    for key in ("escapes", "plan_failures"):  # the navigator's own counts
+    for key in ("escapes", "plan_failures", "plans", "mapper_changed_plans", "mapper_cells",
+                "collision_cells"):  # the navigator's own counts
         if hasattr(state, key):
             rec[key] = int(getattr(state, key))
     rec.update(steps=steps, stopped=bool(done),

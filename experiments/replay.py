@@ -2,7 +2,7 @@
 
     python -m experiments.replay --episodes results/pointnav/oracle+depth/episodes.json.gz \\
         --id 17 --mapper oracle
-    python -m experiments.replay --episodes FILE --id 17 --mapper indolayout --nav plan.dilate_cells=2
+    python -m experiments.replay --episodes FILE --id 17 --mapper indolayout --nav plan.block_cells=2
 
 Runs the navigator (the same agent as ``experiments.pointnav``, with the same ``--nav``
 overrides, ``--sliding`` and noise options) on the episode whose ``episode_id`` is ``--id``

@@ -30,6 +30,17 @@ def markdown_table(rows: Sequence[dict[str, Any]], columns: Sequence[str],
     return "\n".join(lines) + "\n"
 
 
+def write_csv(path: str | Path, rows: Sequence[dict[str, Any]]) -> Path:
+    """Every key of ``rows`` (in first-seen order) as the columns of a CSV file, written
+    atomically."""
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=keys)
+    w.writeheader()
+    w.writerows(rows)
+    return write_atomic(path, buf.getvalue())
+
+
 def write_table(out_dir: str | Path, name: str, rows: Sequence[dict[str, Any]],
                 columns: Sequence[str], config: dict[str, Any], title: str,
                 headers: Sequence[str] | None = None, percent: Sequence[str] = (),
@@ -43,15 +54,8 @@ def write_table(out_dir: str | Path, name: str, rows: Sequence[dict[str, Any]],
         md += "\n" + notes.strip() + "\n"
     md += (f"\nProduced by `{prov['command']}` at code version `{prov['code_version']}`; "
            f"config and machine in `{name}.json`.\n")
-    keys: list[str] = []
-    for r in rows:
-        keys += [k for k in r if k not in keys]
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=keys)
-    w.writeheader()
-    w.writerows(rows)
     paths = {"md": write_atomic(out / f"{name}.md", md),
-             "csv": write_atomic(out / f"{name}.csv", buf.getvalue()),
+             "csv": write_csv(out / f"{name}.csv", rows),
              "json": write_json(out / f"{name}.json", {"title": title, "rows": list(rows),
                                                       **(extra or {}), **prov})}
     return paths

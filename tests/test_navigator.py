@@ -201,3 +201,29 @@ def test_learned_mapper_runs_on_a_plain_image(tmp_path):
         assert np.allclose(p.sum(0), 1.0, atol=1e-3)
     with pytest.raises(ValueError, match="uint8"):
         m.predict({"rgb": np.zeros((96, 96, 3), np.float32), "depth": obs["depth"]})
+
+
+class BlindMapper:
+    """Predicts every cell unknown: the navigator can only steer by its collision marks."""
+
+    name, needs = "blind", ()
+
+    def predict(self, observation):
+        out = np.zeros((3, 128, 128), np.float32)
+        out[0] = 1.0
+        return out
+
+
+def test_the_mapper_drives_the_agent(walled_room):
+    """Same episode (a wall between start and goal), two mappers: the oracle's obstacles
+    change its plans and it walks round the wall; the blind mapper contributes no cell, so
+    its plans run into the wall and only collisions steer it."""
+    ep = _episode(walled_room, (4.0, 2.0), 0.0, (8.0, 2.0))
+    oracle, blind = Navigator(OracleMapper()), Navigator(BlindMapper())
+    info_o, _ = _play(walled_room, oracle, ep, max_steps=300)
+    info_b, _ = _play(walled_room, blind, ep, max_steps=300)
+    so, sb = oracle.state, blind.state
+    assert so.mapper_cells > 0 and so.mapper_changed_plans > 0
+    assert sb.mapper_cells == 0 and sb.mapper_changed_plans == 0 and sb.collision_cells > 0
+    assert info_b["collisions"] > info_o["collisions"]
+    assert not np.array_equal(so.visited, sb.visited)

@@ -10,8 +10,7 @@ from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from agents.planner import (GOAL_FREE_RADIUS_CELLS, astar, build_planning_map, disk_kernel,
-                            path_length)
+from agents.planner import GOAL_FREE_RADIUS_CELLS, astar, goal_square, path_length
 
 SQRT2 = math.sqrt(2.0)
 
@@ -142,55 +141,10 @@ def test_cells_outside_the_grid_raise() -> None:
 
 # --- planning map ---------------------------------------------------------------------------
 
-def test_planning_map_unknown_is_free_and_obstacles_dilate() -> None:
-    obstacles = np.zeros((11, 11), dtype=bool)
-    obstacles[5, 5] = True
-    assert build_planning_map(obstacles, dilate_cells=0).sum() == 11 * 11 - 1
-    trav = build_planning_map(obstacles, dilate_cells=1)
-    assert (~trav).sum() == 5 and not trav[4, 5] and not trav[5, 6] and trav[4, 4]
-    assert (~build_planning_map(obstacles, dilate_cells=2)).sum() == disk_kernel(2).sum() == 13
-
-
-def test_planning_map_rules_and_their_order() -> None:
-    obstacles = np.zeros((15, 15), dtype=bool)
-    obstacles[3:6, 3:6] = True
-    visited = np.zeros_like(obstacles)
-    visited[4, 2:8] = True  # crosses the (dilated) obstacle
-    collisions = np.zeros_like(obstacles)
-    collisions[4, 7] = True  # visited, then collided: visited wins (the body stood there)
-    collisions[10, 10] = True  # in the goal square: the collision wins
-    trav = build_planning_map(obstacles, visited, collisions, goal_cell=(11, 11),
-                              goal_free_radius_cells=2, dilate_cells=1)
-    assert trav[4, 2:8].all()
-    assert not trav[3, 3] and not trav[2, 4] and not trav[5, 6]
-    assert not trav[10, 10] and trav[9:14, 9:14].sum() == 24
-    obstacles[9:14, 9:14] = True
-    trav = build_planning_map(obstacles, goal_cell=(11, 11), dilate_cells=1)
-    assert trav[9:14, 9:14].all() and not trav[8, 11] and not trav[14, 11]
-    assert GOAL_FREE_RADIUS_CELLS == 2  # 5 cells = 0.25 m at 0.05 m
-
-
-def test_goal_clear_square_lifts_dilation_but_not_obstacles() -> None:
-    obstacles = np.zeros((21, 21), dtype=bool)
-    obstacles[10, 3] = True    # near the goal (10, 6)
-    obstacles[10, 18] = True   # far from it
-    trav = build_planning_map(obstacles, goal_cell=(10, 6), goal_free_radius_cells=0,
-                              dilate_cells=2, goal_clear_radius_cells=5)
-    assert not trav[10, 3] and trav[10, 4] and trav[10, 2]   # undilated inside the square
-    assert trav[12, 3] and not trav[10, 16] and not trav[10, 20]  # dilated outside it
-    assert (~trav[:, 12:]).sum() == disk_kernel(2).sum()  # the far one fully dilated
-    plain = build_planning_map(obstacles, goal_cell=(10, 6), goal_free_radius_cells=0,
-                               dilate_cells=2)
-    assert not plain[10, 4] and not plain[12, 3]
-
-
 def test_goal_square_clips_at_the_border() -> None:
     obstacles = np.ones((6, 6), dtype=bool)
-    trav = build_planning_map(obstacles, goal_cell=(0, 5), goal_free_radius_cells=2,
-                              dilate_cells=0)
-    assert trav.sum() == 3 * 3 and trav[0:3, 3:6].all()
-
-
-def test_planning_map_shape_mismatch_raises() -> None:
-    with pytest.raises(ValueError, match="visited"):
-        build_planning_map(np.zeros((4, 4), bool), visited=np.zeros((4, 5), bool))
+    rows, cols = goal_square(obstacles.shape, (0, 5), 2)
+    assert obstacles[rows, cols].shape == (3, 3) and (rows.start, cols.stop) == (0, 6)
+    assert GOAL_FREE_RADIUS_CELLS == 2  # 5 cells = 0.25 m at 0.05 m
+    rows, cols = goal_square((6, 6), (20, 20), 2)
+    assert obstacles[rows, cols].size == 0  # a goal outside the grid: an empty square

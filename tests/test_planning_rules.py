@@ -1,5 +1,6 @@
-"""The navigator's planning rules on hand-built global maps: clearance with its fallback,
-the last-resort clearance, line-of-sight local goals, blocked goals and recovery goals."""
+"""The navigator's planning rules on hand-built global maps: clearance from the costmap
+(open gaps centred, narrow ones kept open, cheap detours for clearance), line-of-sight local
+goals, blocked goals and recovery goals."""
 
 from __future__ import annotations
 
@@ -49,50 +50,56 @@ def min_clearance(path: np.ndarray, st) -> float:
     return float(d.min()) * GRID.resolution
 
 
-def test_wide_clearance_where_the_gap_allows_it() -> None:
-    st = wall_with_gap(0.6)  # 12 cells: open with dilation 3
+def crossing_y(path: np.ndarray, x: float) -> float:
+    """World y where a path crosses the column of world x."""
+    c = GRID.world_to_cell(np.array([x, 0.0]))[1]
+    return float(GRID.cell_to_world(path[path[:, 1] == c])[:, 1].mean())
+
+
+def test_open_gap_is_crossed_in_its_middle() -> None:
+    st = wall_with_gap(0.6)
     path = Planner(GRID).plan(st, np.array([0.0, 0.0]), np.array([2.0, 0.0]))
     assert path is not None and length_m(path) == pytest.approx(2.0, abs=0.06)
-    assert min_clearance(path, st) > 3 * 0.05  # dilation 3: > 3 cells from every obstacle
+    assert abs(crossing_y(path, 1.025)) <= 0.05
+    assert min_clearance(path, st) >= 0.25
 
 
-def test_narrow_gap_falls_back_to_the_thinner_margin() -> None:
-    """A 0.3 m gap (cells 6 wide minus the wall cells) is closed by dilation 3 and open with
-    2; the way round is > 1 m longer, so the plan goes through the gap."""
+def test_narrow_gap_stays_open_and_is_centred() -> None:
+    """A 0.3 m gap: what a 0.1 m body dilation of the 5 cm map would close; the path goes
+    through its centre line instead of round the 3 m wall."""
     st = wall_with_gap(0.3)
-    planner = Planner(GRID)
-    assert planner.plan(state(), np.array([0.0, 0.0]), np.array([2.0, 0.0])) is not None
-    path = planner.plan(st, np.array([0.0, 0.0]), np.array([2.0, 0.0]))
-    assert path is not None and length_m(path) < 2.5
-    wide_only = Planner(GRID, PlanConfig(fallback_dilate_cells=3, last_resort_dilate_cells=3))
-    detour = wide_only.plan(st, np.array([0.0, 0.0]), np.array([2.0, 0.0]))
-    assert detour is not None and length_m(detour) > 6.0  # round the wall's end
+    path = Planner(GRID).plan(st, np.array([0.0, 0.0]), np.array([2.0, 0.0]))
+    assert path is not None and length_m(path) < 2.2
+    assert abs(crossing_y(path, 1.025)) <= 0.026
+    assert min_clearance(path, st) >= 0.1
 
 
-def test_short_detour_keeps_the_wide_margin() -> None:
-    """A 0.3 m gap straight ahead (closed by dilation 3) and a 0.6 m gap 0.6 m to the side:
-    the way through the wide one is < 1 m longer, so the plan keeps the full clearance."""
+def test_cheap_detour_buys_clearance() -> None:
+    """A 0.3 m gap straight ahead and a 0.6 m gap 0.6 m to the side (0.33 m longer): a high
+    clearance weight takes the wide gap, no weight the straight line."""
     st = state()
     wall(st, 1.0, 0.15, 1.05, 3.0)
     wall(st, 1.0, -0.3, 1.05, -0.15)      # narrow gap y in (-0.15, 0.15)
     wall(st, 1.0, -3.0, 1.05, -0.9)       # wide gap y in (-0.9, -0.3)
-    path = Planner(GRID).plan(st, np.array([0.0, 0.0]), np.array([2.0, 0.0]))
+    path = Planner(GRID, PlanConfig(clearance_weight=20.0)).plan(
+        st, np.array([0.0, 0.0]), np.array([2.0, 0.0]))
     assert path is not None and 2.2 < length_m(path) < 3.0
-    assert min_clearance(path, st) > 3 * 0.05  # outside every obstacle's 3-cell disk
+    assert -0.8 < crossing_y(path, 1.025) < -0.4
+    strict = Planner(GRID, PlanConfig(clearance_weight=0.0))   # no clearance cost: straight
+    assert abs(crossing_y(strict.plan(st, np.array([0.0, 0.0]), np.array([2.0, 0.0])), 1.025)) < 0.1
 
 
-def test_pocket_is_left_with_the_last_resort_margin() -> None:
-    """The agent stands in a dead-end pocket 0.25 m wide (closed by dilations 3 and 2):
-    only the last resort (1 cell) finds the way out."""
+def test_pocket_is_left_along_its_centre_line() -> None:
+    """The agent stands in a dead-end pocket 0.25 m wide: it plans out along the middle."""
     st = state()
     wall(st, -1.0, 0.125, 0.5, 0.175)     # pocket walls at y = +-0.15, open toward -x
     wall(st, -1.0, -0.175, 0.5, -0.125)
     wall(st, 0.5, -0.175, 0.55, 0.175)    # closed end at x = 0.5
-    planner = Planner(GRID)
-    path = planner.plan(st, np.array([0.2, 0.0]), np.array([-2.0, 0.0]))
+    path = Planner(GRID).plan(st, np.array([0.2, 0.0]), np.array([-2.0, 0.0]))
     assert path is not None
-    no_last = Planner(GRID, PlanConfig(last_resort_dilate_cells=2))
-    assert no_last.plan(st, np.array([0.2, 0.0]), np.array([-2.0, 0.0])) is None
+    inside = GRID.cell_to_world(path)
+    inside = inside[(inside[:, 0] > -1.0) & (inside[:, 0] < 0.2)]
+    assert np.abs(inside[:, 1]).max() <= 0.026
 
 
 def test_local_goal_is_the_farthest_point_in_sight() -> None:
@@ -128,9 +135,10 @@ def test_blocked_goal_and_recovery_goals() -> None:
     planner = Planner(GRID)
     assert not planner.is_blocked(st, np.array([1.0, 0.0]))
     wall(st, 1.1, -0.5, 1.15, 0.5)
-    assert planner.is_blocked(st, np.array([1.0, 0.0]))        # within 2 cells of the wall
-    assert not planner.is_blocked(st, np.array([0.8, 0.0]))
-    st.visited[planner.cell(np.array([1.0, 0.0]))[0], planner.cell(np.array([1.0, 0.0]))[1]] = True
+    assert planner.is_blocked(st, np.array([1.0, 0.0]))        # 2 cells (the body radius)
+    assert not planner.is_blocked(st, np.array([0.95, 0.0]))   # 3 cells: costly, not blocked
+    here = planner.cell(np.array([1.0, 0.0]))
+    st.visited[here[0], here[1]] = True
     assert not planner.is_blocked(st, np.array([1.0, 0.0]))    # visited: the agent stood there
     rng = np.random.default_rng(0)
     for _ in range(10):
