@@ -44,11 +44,14 @@ def obstacle_distance(obstacles: np.ndarray) -> np.ndarray:
 def clearance_costmap(obstacles: np.ndarray, visited: np.ndarray | None = None,
                       collisions: np.ndarray | None = None, goal_cell: tuple[int, int] | None = None,
                       goal_free_radius_cells: int = 2, block_cells: float = 1.5,
-                      radius_cells: float = 4.5, weight: float = 4.0) -> np.ndarray:
+                      radius_cells: float = 4.5, weight: float = 4.0,
+                      unknown: np.ndarray | None = None, unknown_extra: float = 0.0) -> np.ndarray:
     """float32 (H, W) cost per cell of travel, ``inf`` where blocked.
 
     Rules, later ones winning: obstacles and collision cells push costs up around them (see
-    the module docstring); the ``(2 * goal_free_radius_cells + 1)`` square at ``goal_cell``
+    the module docstring); ``unknown`` cells (bool, optional) cost ``unknown_extra`` more, so
+    a plan crosses as little unmapped space as it can (it stays inside the mapped house
+    rather than running round its outside walls); the ``(2 * goal_free_radius_cells + 1)`` square at ``goal_cell``
     costs 1 (free, mapped obstacles included, as OccAnt's goal square); collision cells are
     blocked, even there; visited cells cost 1 (the agent's body stood there).
     """
@@ -58,6 +61,8 @@ def clearance_costmap(obstacles: np.ndarray, visited: np.ndarray | None = None,
     d = obstacle_distance(blocking)
     t = np.clip((radius_cells - d) / max(radius_cells - block_cells, 1e-6), 0.0, 1.0)
     cost = (1.0 + weight * t * t).astype(np.float32)
+    if unknown is not None and unknown_extra > 0:
+        cost[np.asarray(unknown, bool)] += np.float32(unknown_extra)
     cost[d <= block_cells] = np.inf
     if goal_cell is not None:
         cost[goal_square(obs.shape, goal_cell, goal_free_radius_cells)] = 1.0

@@ -17,9 +17,10 @@ to 9, after one that moved less); a step shorter than 0.7 x its length marks a p
 deep just ahead of the body; patches stay for the whole episode and block the planning map
 everywhere, the goal square included. When planning fails, a recovery goal (a reachable
 free explored cell 0.2-0.5 m away, at random among the 10 closest to the goal) is chosen at
-most every 10 steps. A stuck detector (6 collisions within 20 steps) escapes to a recovery
-goal behind the collided heading. An agent boxed in by its own marks (no plan, no recovery
-goal) forgets the marks older than ``forget_after`` steps.
+most every 10 steps. A stuck detector (4 collisions within 40 steps) escapes back
+along its last two free forward moves, else to a recovery goal behind the collided heading.
+An agent boxed in by its own marks (no plan, no recovery goal) forgets the marks older than
+``forget_after`` steps.
 
 Observations read: ``pose`` (x, y, yaw in the start frame; noisy odometry in the noisy
 setting), ``pointgoal_with_gps_compass`` (rho, phi; read at the first step only, so the goal
@@ -69,13 +70,14 @@ class NavigatorConfig:
     collision_width_max: int = 9
     collision_moved_cell: float = 0.05       # m, "moved less than a cell" (OccAnt)
     recovery_every: int = 10                 # steps between recovery goals
-    stuck_collisions: int = 6                # this many collisions ...
-    stuck_window: int = 20                   # ... within this many steps: escape
+    stuck_collisions: int = 4                # this many collisions ...
+    stuck_window: int = 40                   # ... within this many steps: escape, back along
+    backtrack_moves: int = 2                 # the last free moves (else behind the heading)
     forget_after: int = 30                   # steps; boxed in: forget older collision marks
     # per plan, also plan on the collision marks alone and count whether the mapper's map
     # changed the local goal (the episode records' mapper_changed_plans); costs one A*
     measure_mapper: bool = True
-    agent_radius: float = 0.1                # m, for the visited mask and the patch offset
+    agent_radius: float = 0.1                # m, the collision patch's offset ahead
     map: GlobalMapConfig = field(default_factory=GlobalMapConfig)
     plan: PlanConfig = field(default_factory=PlanConfig)
     # correct the odometry each step by matching the local map against the global map
@@ -89,7 +91,7 @@ class NavigatorState:
     """Everything the navigator carries between steps of one episode."""
 
     global_map: np.ndarray                   # (2, N, N) P(occupied | explored), P(explored)
-    visited: np.ndarray                      # (N, N) bool, cells the agent stood on
+    visited: np.ndarray                      # (N, N) bool, cells the agent's centre crossed
     collisions: np.ndarray                   # (N, N) bool, cells marked by collisions
     step: int = 0
     pose: np.ndarray | None = None           # (3,) x, y, yaw (start frame), as used
@@ -110,6 +112,8 @@ class NavigatorState:
     patches: list[tuple[int, np.ndarray]] = field(default_factory=list)  # (step, (K, 2) cells)
     escapes: int = 0
     initial_turn: int = TURN_LEFT            # the direction of the initial turns
+    trail_xy: np.ndarray | None = None       # (2,) the last position marked as visited
+    free_moves: list[np.ndarray] = field(default_factory=list)  # positions after free moves
     plans: int = 0                           # successful plans ...
     mapper_changed_plans: int = 0            # ... whose local goal the mapper's map changed
     mapper_cells: int = 0                    # summed over plans: mapper obstacle cells ...
@@ -186,18 +190,22 @@ class Navigator:
     def _update_map(self, local: np.ndarray) -> None:
         st = self.state
         st.last_local_map = local
-        st.global_map = register(st.global_map, probs_to_channels(local), tuple(st.pose),
-                                 self.config.map)
-        self._mark_disk(st.visited, st.pose[:2], self.config.agent_radius)
+        register(st.global_map, probs_to_channels(local), tuple(st.pose), self.config.map,
+                 inplace=True)
+        self._mark_trail(st.visited, st.trail_xy if st.trail_xy is not None else st.pose[:2],
+                         st.pose[:2])
+        st.trail_xy = st.pose[:2].copy()
 
-    def _mark_disk(self, mask: np.ndarray, xy: np.ndarray, radius: float) -> None:
-        r = self.grid.resolution
-        k = int(math.ceil(radius / r))
-        offs = np.array([(i, j) for i in range(-k, k + 1) for j in range(-k, k + 1)
-                         if (i * r) ** 2 + (j * r) ** 2 <= radius ** 2 + 1e-9])
-        cells = self.grid.world_to_cell(np.asarray(xy))[None] + offs
-        inside = self.grid.contains(cells)
-        mask[cells[inside, 0], cells[inside, 1]] = True
+    def _mark_trail(self, mask: np.ndarray, a: np.ndarray, b: np.ndarray) -> None:
+        """Mark the cells the agent's centre crossed from ``a`` to ``b`` (m, start frame), a
+        line one cell wide, as ANS / OccAnt keep their visited map: only where the centre has
+        been is the centre known to fit (a disk of the body radius would free cells the body
+        touched, up to obstacles)."""
+        ca, cb = self.grid.world_to_cell(np.asarray(a)), self.grid.world_to_cell(np.asarray(b))
+        n = int(np.abs(cb - ca).max()) + 1
+        cells = np.rint(ca + np.linspace(0.0, 1.0, n)[:, None] * (cb - ca)).astype(int)
+        cells = cells[self.grid.contains(cells)]
+        mask[cells[:, 0], cells[:, 1]] = True
 
     # --- collisions -----------------------------------------------------------------------
     def _check_collision(self, pose: np.ndarray, sensed: np.ndarray) -> None:
@@ -212,6 +220,8 @@ class Navigator:
         st.collision_width = (1 if moved >= cfg.collision_moved_cell else
                               min(cfg.collision_width_max, st.collision_width + cfg.collision_width_step))
         if moved >= cfg.collision_ratio * cfg.forward_step:
+            st.free_moves.append(pose[:2].copy())  # a free stretch: the way back is known
+            del st.free_moves[:-cfg.backtrack_moves - 1]
             return
         st.collided = True
         cells = collision_patch_cells(self.grid, pose, st.collision_width, cfg.collision_length,
@@ -236,7 +246,7 @@ class Navigator:
     # --- planning -------------------------------------------------------------------------
     def _needs_plan(self, pose: np.ndarray) -> bool:
         st, cfg = self.state, self.config
-        if st.local_goal is None or st.replan:
+        if st.local_goal is None or st.replan or len(st.collision_steps) >= cfg.stuck_collisions:
             return True
         reached = np.hypot(*(st.local_goal - pose[:2])) < cfg.reach_distance
         if st.mode != "plan":  # a recovery / escape goal holds until reached or expired
@@ -256,8 +266,10 @@ class Navigator:
         st.replan, st.steps_since_plan = False, 0
         if len(st.collision_steps) >= cfg.stuck_collisions:  # stuck: back away
             st.collision_steps = []
-            escape = self.planner.recovery_goal(st, pose[:2], st.goal_xy, self.rng,
-                                                away_from=float(pose[2]))
+            escape = self._backtrack_goal(pose)
+            if escape is None:
+                escape = self.planner.recovery_goal(st, pose[:2], st.goal_xy, self.rng,
+                                                    away_from=float(pose[2]))
             if escape is not None:
                 self._hold(escape, "escape")
                 st.escapes += 1
@@ -300,6 +312,19 @@ class Navigator:
             changed = bool(np.hypot(*(other - near)) > 0.1)
         self.planner.last_traversable, self.planner.last_cells = saved
         st.mapper_changed_plans += int(changed)
+
+    def _backtrack_goal(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """The position ``backtrack_moves`` free forward moves back, if the agent has made
+        that many and stands within a step of the last one: the way it came is the one way
+        known to fit its body (a wedged agent finds none by planning). The path is None."""
+        st, cfg = self.state, self.config
+        if len(st.free_moves) <= cfg.backtrack_moves:
+            return None
+        if np.hypot(*(st.free_moves[-1] - pose[:2])) > cfg.forward_step:
+            return None
+        target = st.free_moves[-1 - cfg.backtrack_moves]
+        st.free_moves = st.free_moves[:-cfg.backtrack_moves]
+        return target.copy(), None
 
     def _hold(self, target: tuple[np.ndarray, np.ndarray], mode: str) -> None:
         """Steer to a recovery / escape goal for up to ``recovery_every`` steps."""

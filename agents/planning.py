@@ -34,6 +34,9 @@ class PlanConfig:
     # max-pooled map narrowed), once more blocked within ``last_resort_block_cells`` only
     block_cells: float = 2.0
     last_resort_block_cells: float = 1.0
+    # unknown cells (P(explored) <= obstacle_threshold) cost this much more than free ones:
+    # unknown still counts as free (OccAnt), but of two ways the one through mapped space wins
+    unknown_extra_cost: float = 1.0
     radius_cells: float = 4.5
     clearance_weight: float = 4.0
     margin: float = 3.0               # m around the agent-goal box
@@ -101,10 +104,12 @@ class Planner:
         if not use_map:
             obstacles = np.zeros_like(obstacles)
         goal = None if goal_cell is None else (int(goal_cell[0] - r0), int(goal_cell[1] - c0))
+        unknown = state.global_map[1, r0:r1, c0:c1] <= cfg.obstacle_threshold
         return clearance_costmap(obstacles, state.visited[r0:r1, c0:c1],
                                  state.collisions[r0:r1, c0:c1], goal, GOAL_FREE_RADIUS_CELLS,
                                  cfg.block_cells if block_cells is None else block_cells,
-                                 cfg.radius_cells, cfg.clearance_weight)
+                                 cfg.radius_cells, cfg.clearance_weight, unknown,
+                                 cfg.unknown_extra_cost)
 
     def traversable(self, state: Any, window: tuple[int, int, int, int],
                     goal_cell: np.ndarray | None, block_cells: float | None = None) -> np.ndarray:

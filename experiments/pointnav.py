@@ -73,17 +73,22 @@ class PointNavConfig:
 
 
 def parse(argv: list[str] | None) -> PointNavConfig:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog="python -m experiments.pointnav",
+                                description=__doc__.split("\n")[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--mapper", action="append", default=None,
                    help=f"repeatable; {', '.join(MAPPERS)}, all, or a checkpoint .pt")
-    p.add_argument("--split", default="val")
+    p.add_argument("--split", default="val", help="houses: train | val | test")
     p.add_argument("--num-scenes", type=int, default=10, help="houses of the split to use")
-    p.add_argument("--episodes-per-difficulty", type=int, default=4)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--episodes-per-difficulty", type=int, default=4,
+                   help="episodes of each of easy / medium / hard (same for every agent)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="episode generation and the agents' random choices")
     p.add_argument("--workers", type=int, default=1, help="episodes in parallel processes")
-    p.add_argument("--max-steps", type=int, default=500)
+    p.add_argument("--max-steps", type=int, default=500, help="steps before an episode is cut")
     p.add_argument("--video", type=int, default=0, metavar="N", help="GIFs of N episodes per agent")
-    p.add_argument("--no-follower", action="store_true")
+    p.add_argument("--no-follower", action="store_true",
+                   help="leave out the shortest-path follower row (the upper bound)")
     p.add_argument("--local-policy", action="append", default=None,
                    help="heuristic (default) | learned; repeat for both side by side")
     p.add_argument("--noise", type=float, default=0.0,
@@ -106,7 +111,9 @@ def parse(argv: list[str] | None) -> PointNavConfig:
                    help="extra agents: ppo (the end-to-end PPO baseline; --checkpoint ppo=PATH)")
     p.add_argument("--ppo-deterministic", action="store_true",
                    help="the PPO agent takes its most likely action (default: samples, seeded)")
-    p.add_argument("--checkpoint", action="append", default=[], metavar="NAME=PATH")
+    p.add_argument("--checkpoint", action="append", default=[], metavar="NAME=PATH",
+                   help="weights for a mapper or policy instead of the shipped ones, e.g. "
+                        "indolayout=runs/indolayout/best.pt, local_policy=..., ppo=...")
     p.add_argument("--out", default=None, help="default results/pointnav/<mappers>")
     p.add_argument("--fresh", action="store_true", help="ignore episodes recorded earlier")
     a = p.parse_args(argv)
@@ -205,6 +212,19 @@ def _median(values: list) -> float:
     return float(np.median(v)) if v else float("nan")
 
 
+def mapper_influence(records: list[dict[str, Any]]) -> dict[str, float]:
+    """How much the mapper steered: the share of plans whose local goal its map changed
+    (against planning on the collision marks alone) and its share of the obstacle cells in
+    the planning windows; NaN for agents without a navigator."""
+    plans = sum(r.get("plans", 0) for r in records)
+    mapper = sum(r.get("mapper_cells", 0) for r in records)
+    marks = sum(r.get("collision_cells", 0) for r in records)
+    return {"plans": plans,
+            "mapper_changed": sum(r.get("mapper_changed_plans", 0) for r in records) / plans
+            if plans else float("nan"),
+            "mapper_cell_share": mapper / (mapper + marks) if mapper + marks else float("nan")}
+
+
 def summarize(records: list[dict[str, Any]], seed: int = 0) -> list[dict[str, Any]]:
     """Rows (difficulty, agent) with success and SPL (with 95 % bootstrap intervals),
     SoftSPL, time, collisions and counts."""
@@ -233,6 +253,7 @@ def summarize(records: list[dict[str, Any]], seed: int = 0) -> list[dict[str, An
                          if ok else float("nan"),
                          "episodes": len(g), "errors": len(g) - len(ok),
                          "agent_ms": _median([r.get("agent_ms_median") for r in ok]),
+                         **mapper_influence(ok),
                          "mapper_ms": _median([r.get("mapper_ms_median") for r in ok])})
     return rows
 
@@ -270,15 +291,21 @@ def main(argv: list[str] | None = None) -> int:
              if (a, e.episode_id) not in done]
     resolved = {**asdict(cfg), "navigator": asdict(navigator_config(spec.navigator))}
     write_json(out / "config.json", resolved)
-    bar = tqdm(total=len(tasks), desc="episodes", dynamic_ncols=True)
+    # one bar per agent: each agent's rate estimates its own remaining time (the follower's
+    # episodes are far faster than a learned mapper's)
+    left = {a: sum(t[0] == a for t in tasks) for a in agents}
+    bars = {a: tqdm(total=len(records[a]) + left[a], initial=len(records[a]), position=i,
+                    desc=f"{a[:14]:>14} episodes", dynamic_ncols=True, leave=True)
+            for i, a in enumerate(agents)}
     for rec in run_tasks(tasks, spec, cfg.workers):
         records[rec["agent"]].append(rec)
         with (out / f"episodes_{rec['agent']}.jsonl").open("a") as f:
             f.write(json.dumps(rec, default=float) + "\n")
-        succ = {a: np.mean([r["success"] for r in rs]) for a, rs in records.items() if rs}
-        bar.set_postfix({a[:10]: f"{s:.2f}" for a, s in succ.items()})
+        bar = bars[rec["agent"]]
+        bar.set_postfix(success=f"{np.mean([r['success'] for r in records[rec['agent']]]):.2f}")
         bar.update(1)
-    bar.close()
+    for bar in bars.values():
+        bar.close()
     all_records = [r for a in agents for r in records[a]]
     rows = summarize(all_records, cfg.seed)
     for r in rows:  # the markdown cells: mean [95 % interval]
@@ -303,10 +330,11 @@ def main(argv: list[str] | None = None) -> int:
         write_csv(out / "pointnav_paired.csv", paired)
     write_table(out, "pointnav", rows,
                 ["difficulty", "agent", "success_ci", "spl_ci", "soft_spl", "time", "collisions",
-                 "mapper_ms", "episodes", "errors"],
+                 "mapper_ms", "mapper_changed", "episodes", "errors"],
                 resolved, "PointNav by difficulty (Table 6.3)",
                 ["difficulty", "agent", "success [95 % CI]", "SPL [95 % CI]", "SoftSPL",
-                 "time (steps)", "collisions", "mapper ms/step", "episodes", "errors"],
+                 "time (steps)", "collisions", "mapper ms/step", "plans the map changed",
+                 "episodes", "errors"],
                 notes=f"{cfg.episodes_per_difficulty} episodes per difficulty on {cfg.num_scenes} "
                       f"'{cfg.split}' houses, seed {cfg.seed}; max {cfg.max_steps} steps; noise "
                       f"multipliers: actuation {cfg.noise:g}, odometry {cfg.odometry_noise:g}; local "
@@ -314,13 +342,26 @@ def main(argv: list[str] | None = None) -> int:
                       f"{'on' if cfg.pose_correction else 'off'}; sliding "
                       f"{'on' if cfg.sliding else 'off'}"
                       + (f"; navigator overrides {cfg.nav}" if cfg.nav else "") + ". Intervals: "
-                      "95 % percentile bootstrap over episodes. Agent "
+                      "95 % percentile bootstrap over episodes. Plans the map changed: share of "
+                      "the navigator's plans whose local goal differs from a plan on its "
+                      "collision marks alone; the mapper's share of the obstacle cells in the "
+                      "planning windows (the rest are collision marks): " + ", ".join(
+                          f"{r['key']} {r['mapper_cell_share']:.2f}" for r in rows
+                          if r["difficulty"] == "overall" and r["plans"]) + ". Agent "
                       "work per step (mapper excluded), median ms: " + ", ".join(
                           f"{r['key']} {r['agent_ms']:.1f}" for r in rows
                           if r["difficulty"] == "overall" and r["key"] != FOLLOWER) + "."
                       + paired_md,
                 extra={"paired": paired})
     print((out / "pointnav.md").read_text())
+    for r in rows:
+        if r["difficulty"] == "overall" and r["plans"] and r["mapper_changed"] == 0:
+            print(f"note: the {r['agent']} mapper changed none of its {r['plans']} plans: the "
+                  "navigator steered by its collision marks alone")
+    if cfg.episodes_per_difficulty < 30 and not cfg.noise:
+        print("The full comparison (30 episodes per difficulty on 20 val houses, every mapper): "
+              "python -m experiments.pointnav --mapper all --episodes-per-difficulty 30 "
+              "--num-scenes 20 --workers 2; results in results/pointnav/ (README, Results).")
     return 0
 
 

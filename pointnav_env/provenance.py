@@ -40,9 +40,20 @@ def machine_info() -> dict[str, Any]:
     return info
 
 
+def command_name() -> str:
+    """How the running entry point is invoked: ``python -m pkg.module`` for a module run
+    with ``-m`` (``__main__.__spec__`` names it), else the script's file name."""
+    main = sys.modules.get("__main__")
+    spec = getattr(main, "__spec__", None)
+    if spec is not None and spec.name and spec.name != "__main__":
+        name = spec.name.removesuffix(".__main__")
+        return f"python -m {name}"
+    return Path(sys.argv[0]).name
+
+
 def provenance(config: dict[str, Any] | None = None) -> dict[str, Any]:
     """A block to store beside every result: command line, code version, machine, config."""
-    return {"command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
+    return {"command": " ".join([command_name(), *sys.argv[1:]]),
             "code_version": code_version(), "machine": machine_info(), "config": config or {}}
 
 

@@ -121,6 +121,23 @@ def test_stuck_agent_escapes_away_from_the_collided_heading():
     assert st.mode == "plan" and st.local_goal[0] > 0
 
 
+def test_stuck_agent_backtracks_along_its_free_moves():
+    nav = Navigator(OracleMapper())
+    st = nav.state
+    st.global_map[1] = 1.0
+    st.goal_xy = np.array([3.0, 0.0])
+    st.free_moves = [np.array([0.0, 0.0]), np.array([0.25, 0.0]), np.array([0.5, 0.0])]
+    st.collision_steps = [10, 20, 30, 40]
+    st.step = 45
+    assert nav._needs_plan(np.array([0.52, 0.0, 0.0]))        # stuck forces a decision
+    nav._plan(np.array([0.52, 0.0, 0.0]))
+    assert st.mode == "escape" and np.allclose(st.local_goal, [0.0, 0.0]) and st.path is None
+    assert len(st.free_moves) == 1
+    st.collision_steps = [50, 51, 52, 53]
+    nav._plan(np.array([2.0, 0.0, 0.0]))  # far from its last free move: behind the heading
+    assert st.mode == "escape" and st.local_goal[0] < 2.0
+
+
 def test_collision_blocks_the_path_ahead_and_triggers_a_replan():
     nav = Navigator(OracleMapper())
     st = nav.state

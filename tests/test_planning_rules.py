@@ -148,3 +148,20 @@ def test_blocked_goal_and_recovery_goals() -> None:
         back, _ = planner.recovery_goal(st, np.array([0.0, 0.0]), np.array([5.0, 0.0]), rng,
                                         away_from=0.0)
         assert back[0] < 0                                     # behind the +x heading
+
+
+def test_unknown_space_costs_more_than_mapped_free_space() -> None:
+    """Goal 2 m ahead across unmapped space, or 2.6 m round through a mapped corridor: with
+    unknown cells costing 2, the plan takes the mapped way; with 1 (OccAnt: unknown is
+    free), the straight line."""
+    st = state(explored=False)
+    here, goal = np.array([0.0, 0.0]), np.array([2.0, 0.0])
+    (r0, c0), (r1, c1) = GRID.world_to_cell(np.array([[-0.3, 0.95], [2.3, -0.3]]))
+    st.global_map[1, r0:r1 + 1, c0:c1 + 1] = 1.0          # a mapped band ...
+    (r2, c2), (r3, c3) = GRID.world_to_cell(np.array([[0.3, 0.35], [1.7, -0.3]]))
+    st.global_map[1, r2:r3 + 1, c2:c3 + 1] = 0.0          # ... with an unmapped hole ahead
+    mapped = Planner(GRID).plan(st, here, goal)
+    ys = GRID.cell_to_world(mapped)[:, 1]
+    assert ys.max() > 0.4                                  # round the hole, through mapped cells
+    free = Planner(GRID, PlanConfig(unknown_extra_cost=0.0)).plan(st, here, goal)
+    assert np.abs(GRID.cell_to_world(free)[:, 1]).max() < 0.06 and length_m(free) == pytest.approx(2.0, abs=0.06)
