@@ -17,8 +17,9 @@ to 9, after one that moved less); a step shorter than 0.7 x its length marks a p
 deep just ahead of the body; patches stay for the whole episode and block the planning map
 everywhere, the goal square included. When planning fails, a recovery goal (a reachable
 free explored cell 0.2-0.5 m away, at random among the 10 closest to the goal) is chosen at
-most every 10 steps. A stuck detector (4 collisions within 40 steps) escapes back
-along its last two free forward moves, else to a recovery goal behind the collided heading.
+most every 10 steps. A stuck detector (4 collisions within 40 steps, or no plan right
+after a collision) escapes by retracing its own last forward moves for 0.5 m, else (stuck
+only) to a recovery goal behind the collided heading.
 An agent boxed in by its own marks (no plan, no recovery goal) forgets the marks older than
 ``forget_after`` steps.
 
@@ -72,7 +73,8 @@ class NavigatorConfig:
     recovery_every: int = 10                 # steps between recovery goals
     stuck_collisions: int = 4                # this many collisions ...
     stuck_window: int = 40                   # ... within this many steps: escape, back along
-    backtrack_moves: int = 2                 # the last free moves (else behind the heading)
+    backtrack_distance: float = 0.5          # m of its own way back (else behind the heading)
+    backtrack_keep: int = 20                 # forward moves remembered for that
     forget_after: int = 30                   # steps; boxed in: forget older collision marks
     # per plan, also plan on the collision marks alone and count whether the mapper's map
     # changed the local goal (the episode records' mapper_changed_plans); costs one A*
@@ -113,7 +115,8 @@ class NavigatorState:
     escapes: int = 0
     initial_turn: int = TURN_LEFT            # the direction of the initial turns
     trail_xy: np.ndarray | None = None       # (2,) the last position marked as visited
-    free_moves: list[np.ndarray] = field(default_factory=list)  # positions after free moves
+    move_starts: list[np.ndarray] = field(default_factory=list)  # (2,) where forward moves began
+    escape_queue: list[np.ndarray] = field(default_factory=list)  # waypoints still to retrace
     plans: int = 0                           # successful plans ...
     mapper_changed_plans: int = 0            # ... whose local goal the mapper's map changed
     mapper_cells: int = 0                    # summed over plans: mapper obstacle cells ...
@@ -219,9 +222,10 @@ class Navigator:
         moved = float(np.hypot(*(sensed[:2] - st.sensed_pose[:2])))
         st.collision_width = (1 if moved >= cfg.collision_moved_cell else
                               min(cfg.collision_width_max, st.collision_width + cfg.collision_width_step))
+        if moved > 0.01:  # the way back: every forward move's start, partial ones included
+            st.move_starts.append(st.pose[:2].copy())
+            del st.move_starts[:-cfg.backtrack_keep]
         if moved >= cfg.collision_ratio * cfg.forward_step:
-            st.free_moves.append(pose[:2].copy())  # a free stretch: the way back is known
-            del st.free_moves[:-cfg.backtrack_moves - 1]
             return
         st.collided = True
         cells = collision_patch_cells(self.grid, pose, st.collision_width, cfg.collision_length,
@@ -249,6 +253,10 @@ class Navigator:
         if st.local_goal is None or st.replan or len(st.collision_steps) >= cfg.stuck_collisions:
             return True
         reached = np.hypot(*(st.local_goal - pose[:2])) < cfg.reach_distance
+        if st.mode == "escape" and reached and st.escape_queue:  # the next retraced waypoint
+            st.local_goal = st.escape_queue.pop(0)
+            st.mode_until = st.step + cfg.recovery_every
+            return False
         if st.mode != "plan":  # a recovery / escape goal holds until reached or expired
             return bool(reached or st.step >= st.mode_until)
         if st.steps_since_plan >= cfg.replan_every or reached:
@@ -285,6 +293,13 @@ class Navigator:
         st.plan_failures += 1
         if st.step - st.last_recovery < cfg.recovery_every and st.local_goal is not None:
             return  # keep heading for the last goal until a new recovery goal is due
+        if st.collided:  # no way on right after a collision: wedged; retrace the way in
+            back = self._backtrack_goal(pose)
+            if back is not None:
+                st.last_recovery = st.step
+                self._hold(back, "escape")
+                st.escapes += 1
+                return
         recovery = self.planner.recovery_goal(st, pose[:2], st.goal_xy, self.rng)
         if recovery is None and self._forget_old_collisions():
             # boxed in by its own collision marks (our addition; OccAnt has no rule for this)
@@ -314,17 +329,21 @@ class Navigator:
         st.mapper_changed_plans += int(changed)
 
     def _backtrack_goal(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-        """The position ``backtrack_moves`` free forward moves back, if the agent has made
-        that many and stands within a step of the last one: the way it came is the one way
-        known to fit its body (a wedged agent finds none by planning). The path is None."""
+        """Retrace the agent's own last forward moves, in reverse, for ``backtrack_distance``
+        m: each reversed move runs along a segment the body has just crossed, the one way
+        known to fit (a wedged agent finds none by planning). The waypoints are the moves'
+        start points (queued in ``escape_queue``); returns the first, with no path."""
         st, cfg = self.state, self.config
-        if len(st.free_moves) <= cfg.backtrack_moves:
+        queue, here, total = [], pose[:2], 0.0
+        while st.move_starts and total < cfg.backtrack_distance:
+            p = st.move_starts.pop()
+            total += float(np.hypot(*(p - here)))
+            queue.append(p)
+            here = p
+        if not queue:
             return None
-        if np.hypot(*(st.free_moves[-1] - pose[:2])) > cfg.forward_step:
-            return None
-        target = st.free_moves[-1 - cfg.backtrack_moves]
-        st.free_moves = st.free_moves[:-cfg.backtrack_moves]
-        return target.copy(), None
+        st.escape_queue = queue[1:]
+        return queue[0].copy(), None
 
     def _hold(self, target: tuple[np.ndarray, np.ndarray], mode: str) -> None:
         """Steer to a recovery / escape goal for up to ``recovery_every`` steps."""

@@ -121,20 +121,26 @@ def test_stuck_agent_escapes_away_from_the_collided_heading():
     assert st.mode == "plan" and st.local_goal[0] > 0
 
 
-def test_stuck_agent_backtracks_along_its_free_moves():
+def test_stuck_agent_retraces_its_own_moves():
+    """Moves started at (0, 0), (0.25, 0), (0.5, 0) then a partial one at (0.5, 0.1): the
+    escape retraces them in reverse for 0.5 m, one waypoint after the other."""
     nav = Navigator(OracleMapper())
     st = nav.state
     st.global_map[1] = 1.0
     st.goal_xy = np.array([3.0, 0.0])
-    st.free_moves = [np.array([0.0, 0.0]), np.array([0.25, 0.0]), np.array([0.5, 0.0])]
+    st.move_starts = [np.array(p) for p in ([0.0, 0.0], [0.25, 0.0], [0.5, 0.0], [0.5, 0.1])]
     st.collision_steps = [10, 20, 30, 40]
     st.step = 45
-    assert nav._needs_plan(np.array([0.52, 0.0, 0.0]))        # stuck forces a decision
-    nav._plan(np.array([0.52, 0.0, 0.0]))
-    assert st.mode == "escape" and np.allclose(st.local_goal, [0.0, 0.0]) and st.path is None
-    assert len(st.free_moves) == 1
-    st.collision_steps = [50, 51, 52, 53]
-    nav._plan(np.array([2.0, 0.0, 0.0]))  # far from its last free move: behind the heading
+    pose = np.array([0.52, 0.15, 0.0])
+    assert nav._needs_plan(pose)                              # stuck forces a decision
+    nav._plan(pose)
+    assert st.mode == "escape" and np.allclose(st.local_goal, [0.5, 0.1]) and st.path is None
+    # 0.05 + 0.1 + 0.25 = 0.4 m < 0.5 m: one more move back, to (0, 0)
+    assert [tuple(p) for p in st.escape_queue] == [(0.5, 0.0), (0.25, 0.0), (0.0, 0.0)]
+    assert not nav._needs_plan(np.array([0.5, 0.1, 0.0]))     # reached: the next waypoint
+    assert np.allclose(st.local_goal, [0.5, 0.0]) and st.move_starts == []
+    st.move_starts, st.collision_steps = [], [50, 51, 52, 53]
+    nav._plan(np.array([2.0, 0.0, 0.0]))  # no moves to retrace: behind the heading
     assert st.mode == "escape" and st.local_goal[0] < 2.0
 
 
