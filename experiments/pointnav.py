@@ -317,7 +317,7 @@ def main(argv: list[str] | None = None) -> int:
         r["spl_diff_ci"] = f"{r['spl_diff']:+.3f} [{r['spl_diff_lo']:+.3f}, {r['spl_diff_hi']:+.3f}]"
     paired_md = ""
     if paired:
-        paired_md = ("\n## Paired comparisons (same episodes)\n\n" + markdown_table(
+        paired_md = ("\n\n## Paired comparisons (same episodes)\n\n" + markdown_table(
             [r for r in paired if r["difficulty"] == "overall"] +
             [r for r in paired if r["difficulty"] != "overall"],
             ["difficulty", "pair", "success_a", "success_b", "only_a", "only_b", "mcnemar_p",

@@ -75,7 +75,9 @@ if ! "$VPY" -m pip --version >/dev/null 2>&1; then "$VPY" -m ensurepip -q; fi
 
 if ! "$VPY" -c "import torch" >/dev/null 2>&1; then
   echo "[install] torch (CPU build)"
-  "$VPY" -m pip install -q torch==2.13.0
+  # TORCH_INDEX_URL=https://download.pytorch.org/whl/cpu picks PyTorch's CPU wheels where
+  # no local CPU wheel exists (PyPI's default torch build for Linux bundles CUDA)
+  "$VPY" -m pip install -q ${TORCH_INDEX_URL:+--index-url "$TORCH_INDEX_URL"} torch==2.13.0
 fi
 if package_ok; then
   echo "[install] python package: up to date"

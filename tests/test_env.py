@@ -222,6 +222,7 @@ def test_vector_envs():
         venv.close()
 
 
+@pytest.mark.slow
 def test_follower_solves_val_episodes():
     env = IndoPointNavEnv(split="val", num_scenes=4, catalog="none", balanced=True,
                           episodes_per_scene=4, sensors=("pointgoal_with_gps_compass",))

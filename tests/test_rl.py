@@ -59,6 +59,7 @@ def test_goal_features_and_crop_orientation():
     assert len(rows) == 1 and rows[0] < 16 and cols[0] in (15, 16)  # ahead, centred
 
 
+@pytest.mark.slow
 def test_short_ppo_run_saves_reloads_and_acts(tmp_path, capsys):
     from experiments.train_local_policy import LocalPolicyConfig, train_local_policy
 
@@ -88,6 +89,7 @@ def test_short_ppo_run_saves_reloads_and_acts(tmp_path, capsys):
     assert more["timesteps"] >= 512 and more["train_seconds"] >= summary["train_seconds"]
 
 
+@pytest.mark.slow
 def test_end_to_end_ppo_trains_saves_and_evaluates(tmp_path):
     from experiments import pointnav, train_e2e
 

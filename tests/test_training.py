@@ -147,6 +147,7 @@ def test_bad_images_are_named(runs):
         predict("occant_rgbd", model_d, torch.rand(1, 3, 128, 128))
 
 
+@pytest.mark.slow
 def test_table_commands_smoke(runs, toy_layout_root, tmp_path):
     from experiments import layout_tables
     from experiments.train_suite import SUITES
@@ -172,6 +173,7 @@ def test_table_commands_smoke(runs, toy_layout_root, tmp_path):
                                str(tmp_path / "none")]) == 2
 
 
+@pytest.mark.slow
 def test_torchrun_ddp_two_processes(toy_layout_root, tmp_path):
     """Two CPU processes (Gloo): each rank takes half of every epoch; rank 0 writes."""
     import os
