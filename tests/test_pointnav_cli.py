@@ -82,5 +82,11 @@ def test_noise_and_local_goal_flags_reach_the_env_and_the_navigator():
     assert same.odometry_noise == 0.5 and same.out.endswith("oracle_noise0.5")
     nav = build_agent("oracle", RunSpec({}, {}, 0, 10, navigator={"local_goal_distance": 0.75}))
     assert nav.config.local_goal_distance == 0.75
-    with pytest.raises(TypeError):
+    with pytest.raises(ValueError, match="unknown setting 'no_such_option'.*stop_distance"):
         build_agent("oracle", RunSpec({}, {}, 0, 10, navigator={"no_such_option": 1}))
+    nav = build_agent("oracle", RunSpec({}, {}, 0, 10, navigator={
+        "plan.clearance_weight": "2.5", "map.aggregation": "max", "measure_mapper": "false"}))
+    assert nav.config.plan.clearance_weight == 2.5 and nav.config.map.aggregation == "max"
+    assert nav.config.measure_mapper is False
+    with pytest.raises(ValueError, match="nested settings: map, plan"):
+        build_agent("oracle", RunSpec({}, {}, 0, 10, navigator={"nope.x": 1}))
