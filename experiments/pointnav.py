@@ -35,6 +35,7 @@ from agents.mappers import MAPPERS, make_mapper
 from agents.navigator import NavigatorConfig, navigator_config
 from experiments.pointnav_runner import FOLLOWER, PPO_AGENT, RunSpec, run_tasks, sensors_for
 from experiments.pointnav_stats import bootstrap_ci, paired_comparisons
+from indolayout.precision import cpu_description, resolve_precision
 from experiments.report import markdown_table, write_csv, write_table
 from pointnav_env.episodes import generate_split_episodes, load_episodes, save_episodes
 from pointnav_env.provenance import write_json
@@ -67,6 +68,7 @@ class PointNavConfig:
     ppo: bool = False
     ppo_deterministic: bool = False
     image_size: int = 128
+    precision: str = "auto"              # learned mappers: auto (bf16 on native-bf16 CPUs) | fp32 | bf16
     checkpoints: dict[str, str] = field(default_factory=dict)
     out: str = ""
     fresh: bool = False
@@ -111,6 +113,9 @@ def parse(argv: list[str] | None) -> PointNavConfig:
                    help="extra agents: ppo (the end-to-end PPO baseline; --checkpoint ppo=PATH)")
     p.add_argument("--ppo-deterministic", action="store_true",
                    help="the PPO agent takes its most likely action (default: samples, seeded)")
+    p.add_argument("--precision", default="auto", choices=("auto", "fp32", "bf16"),
+                   help="learned mappers' inference: auto = bf16 only on a CPU with native bf16 "
+                        "(avx512_bf16 / amx_bf16), else fp32")
     p.add_argument("--checkpoint", action="append", default=[], metavar="NAME=PATH",
                    help="weights for a mapper or policy instead of the shipped ones, e.g. "
                         "indolayout=runs/indolayout/best.pt, local_policy=..., ppo=...")
@@ -129,7 +134,7 @@ def parse(argv: list[str] | None) -> PointNavConfig:
                          pose_correction=a.pose_correction, sliding=a.sliding,
                          nav=dict(_key_value(kv, p) for kv in a.nav),
                          local_policies=a.local_policy or ["heuristic"], ppo=PPO_AGENT in a.agent,
-                         ppo_deterministic=a.ppo_deterministic,
+                         ppo_deterministic=a.ppo_deterministic, precision=a.precision,
                          checkpoints=dict(kv.split("=", 1) for kv in a.checkpoint))
     for extra in a.agent:
         if extra != PPO_AGENT:
@@ -212,6 +217,14 @@ def _median(values: list) -> float:
     return float(np.median(v)) if v else float("nan")
 
 
+def cpu_summary() -> str:
+    """The CPU's model name and the flags that decide the precision, e.g. "Intel(R) Xeon(R)
+    Processor, avx512f avx512_bf16 amx_bf16"."""
+    d = cpu_description()
+    have = [f for f in ("avx512f", "avx512_bf16", "amx_bf16") if f in d.get("flags", "").split()]
+    return f"{d.get('model_name', 'unknown CPU')}, {' '.join(have) or 'no avx512'}"
+
+
 def mapper_influence(records: list[dict[str, Any]]) -> dict[str, float]:
     """How much the mapper steered: the share of plans whose local goal its map changed
     (against planning on the collision marks alone) and its share of the obstacle cells in
@@ -280,7 +293,7 @@ def main(argv: list[str] | None = None) -> int:
                    str(out / "videos") if cfg.video else None,
                    navigator={**cfg.nav, "local_goal_distance": cfg.local_goal_distance,
                               "pose_correction": cfg.pose_correction},
-                   ppo_deterministic=cfg.ppo_deterministic)
+                   ppo_deterministic=cfg.ppo_deterministic, precision=cfg.precision)
     records = {a: [] if cfg.fresh else read_records(out / f"episodes_{a}.jsonl")
                for a in agents}
     if cfg.fresh:
@@ -341,7 +354,9 @@ def main(argv: list[str] | None = None) -> int:
                       f"goals {cfg.local_goal_distance:g} m ahead on the plan; pose correction "
                       f"{'on' if cfg.pose_correction else 'off'}; sliding "
                       f"{'on' if cfg.sliding else 'off'}"
-                      + (f"; navigator overrides {cfg.nav}" if cfg.nav else "") + ". Intervals: "
+                      + (f"; navigator overrides {cfg.nav}" if cfg.nav else "")
+                      + f"; learned mappers at {resolve_precision(cfg.precision, 'cpu')} "
+                      f"(--precision {cfg.precision}; {cpu_summary()}). Intervals: "
                       "95 % percentile bootstrap over episodes. Plans the map changed: share of "
                       "the navigator's plans whose local goal differs from a plan on its "
                       "collision marks alone; the mapper's share of the obstacle cells in the "

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.mappers import Mapper, make_mapper
+from agents.mappers import LEARNED, Mapper, make_mapper
 from agents.navigator import Navigator, navigator_config
 from pointnav_env.episodes import PointNavEpisode
 from pointnav_env.sensors import episode_start, pose_in_start_frame
@@ -67,6 +67,7 @@ class RunSpec:
     video_dir: str | None = None
     navigator: dict[str, Any] = field(default_factory=dict)  # NavigatorConfig overrides
     ppo_deterministic: bool = False                          # the PPO agent's argmax actions
+    precision: str = "auto"                                  # learned mappers' autocast
 
 
 def sensors_for(mappers: list[str]) -> list[str]:
@@ -168,7 +169,9 @@ def build_agent(name: str, spec: RunSpec, env=None):
         return EndToEndAgent(spec.checkpoints.get(PPO_AGENT), deterministic=spec.ppo_deterministic,
                              seed=spec.seed)
     mapper_name, _, policy = name.partition("@")
-    mapper = TimedMapper(make_mapper(mapper_name, checkpoint=spec.checkpoints.get(mapper_name)))
+    learned = mapper_name in LEARNED or mapper_name.endswith(".pt")
+    mapper = TimedMapper(make_mapper(mapper_name, checkpoint=spec.checkpoints.get(mapper_name),
+                                     **({"precision": spec.precision} if learned else {})))
     local = None
     if policy == "learned":
         from agents.learned_policy import LearnedLocalPolicy  # noqa: PLC0415
