@@ -27,7 +27,7 @@ import cv2
 import numba
 import numpy as np
 
-from agents.planner import _grow, _heap_pop, _heap_push, _check_cell, goal_square
+from agents.planner import _check_cell, _grow, _heap_pop, _heap_push, _trace, goal_square
 
 _SQRT2 = math.sqrt(2.0)
 
@@ -95,16 +95,7 @@ def _astar_cost_kernel(cost: np.ndarray, start: int, goal: int) -> np.ndarray:
         if closed[cur]:
             continue
         if cur == goal:
-            m, v = 1, goal
-            while v != start:
-                v = parent[v]
-                m += 1
-            path = np.empty((m, 2), dtype=np.int64)
-            v = goal
-            for k in range(m - 1, -1, -1):
-                path[k, 0], path[k, 1] = v // width - 1, v % width - 1
-                v = parent[v]
-            return path
+            return _trace(parent, start, goal, width)
         closed[cur] = 1
         c_cur = flat[cur] if flat[cur] < np.inf else 1.0  # a blocked start may be left
         for k in range(8):
