@@ -27,6 +27,11 @@ def train_command(cfg: dict[str, Any], out: str | Path) -> str:
     parts = ["python -m experiments.train_mapper", f"--model {cfg['model']}", "--preset cpu",
              f"--data {cfg['data_root']}", f"--out {out}"]
     parts += [flag for key, flag in flags.items() if cfg.get(key) is False]
+    for key in ("encoder", "token_grid", "precision", "epochs"):
+        if cfg.get(key) not in (None, "resnet18", "auto"):
+            parts.append(f"--{key.replace('_', '-')} {cfg[key]}")
+    if cfg.get("encoder_pretrained") is False:
+        parts.append("--no-encoder-pretrained")
     return " ".join(parts)
 
 

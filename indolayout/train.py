@@ -271,8 +271,10 @@ class Trainer:
             return
         path = self.out / f"log_{row['kind']}.csv"  # one header per kind of row
         new = not path.exists()
+        # a run resumed from older code keeps its file's columns (new ones are dropped)
+        fields = list(row) if new else path.open().readline().strip().split(",")
         with path.open("a", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(row), extrasaction="ignore")
+            w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
             if new:
                 w.writeheader()
             w.writerow(row)
@@ -323,7 +325,8 @@ class Trainer:
             m = res["metrics"]
             score = m["iou_mean"]
             self._log({"kind": "val", "step": self.state.step, "epoch": self.state.epoch,
-                       **{k: v for k, v in m.items() if k != "samples"}})
+                       **{k: v for k, v in m.items() if k != "samples"},
+                       "seconds": round(self.state.seconds, 1)})
             if score > self.state.best:
                 self.state.best, self.state.best_step, self.state.bad_evals = score, self.state.step, 0
                 self.save("best.pt", with_optim=False)

@@ -88,11 +88,19 @@ def ship(best: str | Path, name: str, command: str, val_metrics: dict[str, Any] 
              "train_seconds": meta.get("state", {}).get("seconds"),
              "best_val_iou_mean_during_training": meta.get("state", {}).get("best"),
              "val_metrics": val_metrics or {},
-             "pretrained_encoder": bool((meta.get("train_config") or {}).get("encoder_weights"))}
+             "pretrained_encoder": _pretrained_encoder(meta.get("train_config") or {})}
     manifest = read_manifest(folder)
     manifest[name] = entry
     write_json(folder / "manifest.json", {"format": "indolayout-weights-v1", "weights": manifest})
     return entry
+
+
+def _pretrained_encoder(cfg: dict[str, Any]) -> bool:
+    """Whether a run's encoder started from ImageNet weights: a local ResNet-18 file, or the
+    packaged EfficientNet-Lite0 weights (its default unless --no-encoder-pretrained)."""
+    if cfg.get("encoder_weights"):
+        return True
+    return cfg.get("encoder") == "efficientnet_lite0" and cfg.get("encoder_pretrained") is not False
 
 
 def update_entry(name: str, folder: Path = WEIGHTS_DIR, **fields: Any) -> dict[str, Any]:

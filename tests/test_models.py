@@ -156,11 +156,14 @@ def test_checkpoints_without_the_new_fields_build_their_old_architecture(tmp_pat
 def test_shipped_weights_still_load_with_their_architecture():
     from indolayout.weights import load_mapper, read_manifest
 
-    for name in read_manifest():
+    for name, entry in read_manifest().items():
         model = load_mapper(name)
-        assert model.config.encoder == "resnet18"
-        if name == "indolayout":
-            assert model.config.token_grid == 2 and model.transformer.pos.shape[1] == 4
+        trained = entry["train_config"] or {}
+        assert model.config.encoder == (trained.get("encoder") or "resnet18")
+        if name == "indolayout":  # the grid it was trained with (2 x 2 before token_grid existed)
+            grid = trained.get("token_grid") or 2
+            assert model.config.token_grid == grid
+            assert model.transformer.pos.shape[1] == grid * grid
 
 
 @pytest.mark.parametrize("name", list(MODELS))
