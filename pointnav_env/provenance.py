@@ -28,10 +28,30 @@ def code_version() -> str:
         return "unknown"
 
 
+def cpu_model(cpuinfo: str = "/proc/cpuinfo") -> dict[str, Any]:
+    """``{"cpu_model": name, "cpu_flags": [...]}`` with the flags that decide speed claims
+    (avx2, avx512f, avx512_bf16, amx_bf16, avx512_vnni) present on this CPU; empty when
+    ``cpuinfo`` cannot be read (not Linux)."""
+    try:
+        text = Path(cpuinfo).read_text()
+    except OSError:
+        return {}
+    model, flags = "", set()
+    for line in text.splitlines():
+        key, _, value = line.partition(":")
+        if key.strip() == "model name" and not model:
+            model = value.strip()
+        elif key.strip() == "flags" and not flags:
+            flags = set(value.split())
+    wanted = ("avx2", "avx512f", "avx512_bf16", "amx_bf16", "avx512_vnni")
+    return {"cpu_model": model, "cpu_flags": [f for f in wanted if f in flags]}
+
+
 def machine_info() -> dict[str, Any]:
     """CPU count, platform, Python and key package versions."""
     info: dict[str, Any] = {"python": sys.version.split()[0], "platform": platform.platform(),
-                            "cpus": os.cpu_count(), "processor": platform.processor()}
+                            "cpus": os.cpu_count(), "processor": platform.processor(),
+                            **cpu_model()}
     for mod in ("numpy", "trimesh", "pyrender", "torch", "gymnasium"):
         try:
             info[mod] = str(__import__(mod).__version__)

@@ -62,3 +62,14 @@ def test_paired_comparisons_use_only_common_episodes() -> None:
     assert easy["episodes"] == 4 and (easy["only_a"], easy["only_b"]) == (2, 0)
     assert easy["success_b"] == 0.5 and easy["spl_diff"] == pytest.approx(0.6)
     assert {r["difficulty"] for r in rows} == {"easy", "overall"}
+
+
+def test_cpu_model_reads_the_flags_that_matter(tmp_path) -> None:
+    from pointnav_env.provenance import cpu_model
+
+    info = tmp_path / "cpuinfo"
+    info.write_text("processor\t: 0\nmodel name\t: Test CPU 9000\nflags\t\t: fpu avx2 avx512f "
+                    "amx_bf16 sse\n\nprocessor\t: 1\nmodel name\t: Test CPU 9000\n")
+    assert cpu_model(str(info)) == {"cpu_model": "Test CPU 9000",
+                                    "cpu_flags": ["avx2", "avx512f", "amx_bf16"]}
+    assert cpu_model(str(tmp_path / "missing")) == {}
