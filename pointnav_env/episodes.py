@@ -458,8 +458,8 @@ def _fill_pass(scene_ids: Sequence[str], quotas: Sequence[dict[str, int]], seed:
 
     carry = {d: 0 for d in DIFFICULTIES}
     out: list[PointNavEpisode] = []
-    bar = tqdm(list(zip(scene_ids, quotas)), desc=f"episodes (pass {pass_no + 1})",
-               unit="scene", disable=not progress)
+    bar = tqdm(list(zip(scene_ids, quotas)), unit="scene", disable=not progress,
+               desc=f"generating episodes: scenes (pass {pass_no + 1})")
     for i, (sid, quota) in enumerate(bar):
         want = {d: quota[d] + carry[d] for d in DIFFICULTIES if sid not in unable[d]}
         episodes: list[PointNavEpisode] = []
