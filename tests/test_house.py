@@ -161,3 +161,18 @@ def test_house_with_sweet_home_catalog_builds_and_renders(tmp_path):
     p = nav.sample_navigable_point(np.random.default_rng(0), island=1)
     rgb, depth = r.render(float(p[0]), float(p[1]), float(np.arctan2(cy - p[1], cx - p[0])))
     assert rgb.std() > 3 and (depth > 0).mean() > 0.99
+
+
+def test_window_as_wide_as_its_wall_span_does_not_crash():
+    """Seed 10008 draws a window exactly as wide as its span (lo == hi up to rounding), which
+    made numpy's uniform raise "high - low < 0"."""
+    scene = generate_house(10008, catalog=None)
+    assert len(scene.combined_mesh().faces) > 1000
+
+
+@pytest.mark.slow
+def test_many_seeds_build():
+    """A property sweep: every one of 400 procedural houses builds (the generator's draws
+    must never produce an empty range)."""
+    for seed in range(10_000, 10_400):
+        generate_house(seed, catalog=None)

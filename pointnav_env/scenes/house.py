@@ -186,7 +186,10 @@ def _add_window(b: _Builder, piece: WallPiece, k: int, rng, solid, room: str | N
         return
     a, c = spans[int(rng.integers(len(spans)))]
     width = min(c - a - 0.6, rng.uniform(0.9, 1.8))
-    mid = rng.uniform(a + 0.3 + width / 2, c - 0.3 - width / 2)
+    lo, hi = a + 0.3 + width / 2, c - 0.3 - width / 2
+    # a window as wide as the span leaves lo == hi, which rounding can turn into hi < lo
+    # (numpy then raises "high - low < 0"): it is centred, and no draw is made
+    mid = rng.uniform(lo, hi) if hi > lo else (a + c) / 2
     sill, top = rng.uniform(0.8, 1.0), rng.uniform(2.0, 2.2)
     inward = +1 if piece.side_pos == room else -1  # room side of the wall
     face = piece.const + inward * (piece.thickness / 2)
