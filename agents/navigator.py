@@ -104,7 +104,6 @@ class NavigatorState:
     path: np.ndarray | None = None           # (K, 2) cells of the last plan
     steps_since_plan: int = 0
     collision_width: int = 1                 # OccAnt's patch width, cells
-    replan: bool = True
     plan_failures: int = 0
     mode: str = "plan"                       # plan | recovery | escape: what set the local goal
     mode_until: int = 0                      # step until which a recovery / escape goal holds
@@ -250,7 +249,7 @@ class Navigator:
     # --- planning -------------------------------------------------------------------------
     def _needs_plan(self, pose: np.ndarray) -> bool:
         st, cfg = self.state, self.config
-        if st.local_goal is None or st.replan or len(st.collision_steps) >= cfg.stuck_collisions:
+        if st.local_goal is None or len(st.collision_steps) >= cfg.stuck_collisions:
             return True
         reached = np.hypot(*(st.local_goal - pose[:2])) < cfg.reach_distance
         if st.mode == "escape" and reached and st.escape_queue:  # the next retraced waypoint
@@ -271,7 +270,7 @@ class Navigator:
 
     def _plan(self, pose: np.ndarray) -> None:
         st, cfg = self.state, self.config
-        st.replan, st.steps_since_plan = False, 0
+        st.steps_since_plan = 0
         if len(st.collision_steps) >= cfg.stuck_collisions:  # stuck: back away
             st.collision_steps = []
             escape = self._backtrack_goal(pose)
@@ -317,15 +316,13 @@ class Navigator:
         st.plans += 1
         st.mapper_cells += self.planner.last_cells[0]
         st.collision_cells += self.planner.last_cells[1]
-        saved = self.planner.last_traversable, self.planner.last_cells
         blind = self.planner.plan(st, pose[:2], st.goal_xy, use_map=False)
         changed = blind is None
-        if blind is not None:
-            self.planner.last_traversable = None  # the blind plan: 0.25 m along its path
-            other = self.planner.local_goal(blind, pose[:2], cfg.local_goal_distance, st.goal_xy)
-            near = self.planner.local_goal(st.path, pose[:2], cfg.local_goal_distance, st.goal_xy)
+        if blind is not None:  # both compared 0.25 m along their paths
+            d = cfg.local_goal_distance
+            other = self.planner.local_goal(blind, pose[:2], d, st.goal_xy, line_of_sight=False)
+            near = self.planner.local_goal(st.path, pose[:2], d, st.goal_xy, line_of_sight=False)
             changed = bool(np.hypot(*(other - near)) > 0.1)
-        self.planner.last_traversable, self.planner.last_cells = saved
         st.mapper_changed_plans += int(changed)
 
     def _backtrack_goal(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:

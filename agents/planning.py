@@ -146,18 +146,19 @@ class Planner:
         return None if path is None else path + off
 
     def local_goal(self, path: np.ndarray, xy: np.ndarray, distance: float,
-                   goal_xy: np.ndarray) -> np.ndarray:
+                   goal_xy: np.ndarray, line_of_sight: bool = True) -> np.ndarray:
         """The local goal on ``path`` (K, 2 global cells): the first path point at least
         ``distance`` m from the agent (the goal itself when the path ends sooner), or, with
         ``local_goal_max`` > 0, the farthest point up to that distance whose straight segment
-        from the agent crosses only traversable cells of the last plan's map."""
+        from the agent crosses only traversable cells of the last plan's map
+        (``line_of_sight=False``: always the first rule)."""
         pts = self.grid.cell_to_world(path)
         d = np.hypot(*(pts - np.asarray(xy)).T)
         far = np.nonzero(d >= distance)[0]
         if len(far) == 0:
             return np.asarray(goal_xy, float)
         k = int(far[0])
-        if self.config.local_goal_max > 0 and self.last_traversable is not None:
+        if line_of_sight and self.config.local_goal_max > 0 and self.last_traversable is not None:
             trav, off = self.last_traversable
             start = self.cell(xy) - off
             for j in range(k + 1, len(path)):
