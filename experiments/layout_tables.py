@@ -35,13 +35,14 @@ from pointnav_env.provenance import write_json
 MODELS = ("ans", "occant", "indolayout", "occant_rgbd")
 LABELS = {"ans": "ANS RGB", "occant": "OccAnt RGB", "indolayout": "IndoLayout",
           "occant_rgbd": "OccAnt RGBD (uses depth)"}
-VAL_SPLITS = ("main/val", "small/val", "large/val", "shifted/val")
+VAL_SPLITS = ("main/val", "small/val", "large/val", "shifted/val", "nav/val")
 ABLATION = (("base", "ablation_base"), ("+ boundary loss", "ablation_boundary"),
             ("+ discriminator", "ablation_discriminator"), ("+ self-attention", "ablation_attention"),
             ("all", "indolayout"))
 METRIC_COLS = ("iou_occupied", "iou_free", "iou_mean", "f1_mean", "ap_mean", "ssim",
-               "boundary_iou_mean")
-METRIC_HEADERS = ("IoU occ", "IoU free", "mIoU", "F1 mean", "AP mean", "SSIM", "Boundary IoU")
+               "boundary_iou_mean", "near_wall_recall")
+METRIC_HEADERS = ("IoU occ", "IoU free", "mIoU", "F1 mean", "AP mean", "SSIM", "Boundary IoU",
+                  "near-wall recall")
 
 
 def checkpoint_for(name: str, a: argparse.Namespace) -> Path:
@@ -64,7 +65,9 @@ def cached_eval(ckpt: Path, split: str, a: argparse.Namespace) -> dict[str, Any]
     key = f"{sha}_{split.replace('/', '-')}_{a.max_samples or 'all'}"
     cache = Path(a.out) / "cache" / f"{key}.json"
     if cache.exists():
-        return json.loads(cache.read_text())
+        res = json.loads(cache.read_text())
+        if "near_wall_recall" in res["metrics"]:  # older caches predate the metric
+            return res
     model, blob = load_checkpoint(ckpt)
     ds = IndoSceneDataset(a.data, split, image_size=model.config.input_size)
     res = evaluate_model(blob["class"], model, ds, max_samples=a.max_samples,
@@ -81,6 +84,21 @@ def _config(a: argparse.Namespace, **kw: Any) -> dict[str, Any]:
             "checkpoint": a.checkpoint, **kw}
 
 
+def training_summary(ckpt: Path) -> dict[str, Any]:
+    """What a checkpoint was trained with: encoder (and whether pretrained), train split,
+    epochs and steps, from its own metadata."""
+    from indolayout.checkpoints import read_checkpoint  # noqa: PLC0415
+
+    meta = read_checkpoint(ckpt)["meta"]
+    tc = meta.get("train_config", {})
+    pre = tc.get("encoder_pretrained")
+    if pre is None:
+        pre = tc.get("encoder") == "efficientnet_lite0"
+    return {"encoder": tc.get("encoder", "resnet18"), "pretrained": bool(pre),
+            "train_split": tc.get("train_split"), "epochs": tc.get("epochs"),
+            "steps": meta.get("state", {}).get("step"), "init_from": tc.get("init_from")}
+
+
 def comparison(a: argparse.Namespace) -> list[dict[str, Any]]:
     rows, ckpts = [], {}
     for split in a.splits:
@@ -89,9 +107,17 @@ def comparison(a: argparse.Namespace) -> list[dict[str, Any]]:
             res = cached_eval(Path(ckpts[name]), split, a)
             rows.append({"split": split, "model": LABELS.get(name, name), "key": name,
                          **res["metrics"]})
-    notes = comparison_notes(rows)
+    trained = {name: training_summary(Path(c)) for name, c in ckpts.items()}
+    notes = comparison_notes(rows) + " Training: " + "; ".join(
+        f"{LABELS.get(n, n)}: {t['encoder']}{' (ImageNet)' if t['pretrained'] else ' (scratch)'}"
+        f", {t['train_split']}, {t['epochs']} epoch(s), {t['steps']} steps"
+        + (f", from {t['init_from']}" if t["init_from"] else "")
+        for n, t in trained.items()) + ". near-wall recall: true occupied cells within 1 m " \
+        "of the camera predicted occupied (argmax). nav/val: unfiltered frames along " \
+        "PointNav-like walks (indolayout.data.navwalk)."
     write_table(a.out, "comparison", rows, ["split", "model", *METRIC_COLS],
-                _config(a, splits=a.splits, models=a.models, checkpoints=ckpts),
+                _config(a, splits=a.splits, models=a.models, checkpoints=ckpts,
+                        trained=trained),
                 "Layout estimation on the val splits (Table 6.1), in %",
                 ["split", "model", *METRIC_HEADERS], percent=METRIC_COLS, notes=notes)
     return rows
@@ -106,9 +132,7 @@ def comparison_notes(rows: list[dict[str, Any]]) -> str:
     d2 = 100 * (main["occant"]["iou_mean"] - main["ans"]["iou_mean"])
     f1 = 100 * (main["indolayout"]["f1_mean"] - main["occant"]["f1_mean"])
     return (f"On main/val: IndoLayout - OccAnt RGB = {d1:+.2f} mIoU ({f1:+.2f} F1), OccAnt RGB - "
-            f"ANS RGB = {d2:+.2f} mIoU (thesis, on Gibson 4+: +6.36 and +24.24). Encoders are "
-            "trained from scratch (no ImageNet weights can be downloaded here), for one epoch of "
-            "main/train at 128 px on 2 CPU cores (the `cpu` preset).")
+            f"ANS RGB = {d2:+.2f} mIoU (thesis, on Gibson 4+: +6.36 and +24.24).")
 
 
 def ablation(a: argparse.Namespace) -> list[dict[str, Any]]:

@@ -12,6 +12,9 @@ torchvision file, ``--encoder-weights``). ``--token-grid N``: IndoLayout's N x N
 default). ``--precision auto`` (default) uses bf16 autocast only where the hardware computes
 bf16 natively.
 
+``--init-from CKPT`` fine-tunes: the run starts from that checkpoint's weights (same model and
+architecture), e.g. on ``--train-split main/train+nav/train`` (splits joined with ``+``).
+
 Rerunning the same command resumes from ``<out>/last.pt``; ``--fresh`` starts over.
 ``--ship NAME`` evaluates the best checkpoint on the full val split and copies it with int8
 weights to ``indolayout/weights/NAME.pt``, recorded in its ``manifest.json`` (command, config, dataset hash, code version, val
@@ -40,7 +43,7 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
                       ("batch_size", int), ("epochs", int), ("max_steps", int), ("lr", float),
                       ("seed", int), ("workers", int), ("val_every", int), ("val_samples", int),
                       ("patience", int), ("warmup_steps", int), ("encoder_weights", str),
-                      ("token_grid", int)):
+                      ("token_grid", int), ("init_from", str)):
         p.add_argument("--" + name.replace("_", "-"), dest=name, type=typ, default=None)
     p.add_argument("--encoder", default=None, choices=list(ENCODERS),
                    help="RGB encoder (default resnet18)")

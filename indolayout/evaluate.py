@@ -20,7 +20,7 @@ from tqdm import tqdm
 
 from indolayout.data.dataset import IndoSceneDataset
 from indolayout.inference import autocast, forward_logits, logits_to_classes, logits_to_probs
-from indolayout.metrics import AmodalAccuracy, LayoutMetrics
+from indolayout.metrics import AmodalAccuracy, LayoutMetrics, NearWallRecall
 from indolayout.objectives import model_inputs
 
 
@@ -39,7 +39,8 @@ def evaluate_model(name: str, model: nn.Module, dataset: IndoSceneDataset, *,
                    desc: str = "eval") -> dict[str, Any]:
     """Metrics of ``model`` (a ``MODELS`` name) on ``dataset``.
 
-    Returns ``{"metrics": LayoutMetrics.compute() against batch[target], "amodal":
+    Returns ``{"metrics": LayoutMetrics.compute() and NearWallRecall.compute() against
+    batch[target], "amodal":
     AmodalAccuracy.compute() (only for target "layout")}``; values in [0, 1]."""
     if len(dataset) == 0:
         raise ValueError("the evaluation dataset is empty")
@@ -48,7 +49,7 @@ def evaluate_model(name: str, model: nn.Module, dataset: IndoSceneDataset, *,
     device = next(model.parameters()).device
     data = Subset(dataset, spread_subset(len(dataset), max_samples))
     loader = DataLoader(data, batch_size=batch_size, num_workers=workers)
-    metrics, amodal = LayoutMetrics(), AmodalAccuracy()
+    metrics, amodal, near = LayoutMetrics(), AmodalAccuracy(), NearWallRecall()
     for batch in tqdm(loader, desc=desc, disable=not progress, leave=False):
         rgb, proj = model_inputs(name, batch, device)
         with autocast(device, bf16):
@@ -57,10 +58,11 @@ def evaluate_model(name: str, model: nn.Module, dataset: IndoSceneDataset, *,
         pred = logits_to_classes(name, logits).cpu().numpy()
         truth = batch[target].numpy()
         metrics.update(pred, truth, probs)
+        near.update(pred, truth)
         if target == "layout" and "visible" in batch:
             amodal.update(pred, truth, batch["visible"].numpy())
     model.train(was_training)
-    out: dict[str, Any] = {"metrics": metrics.compute()}
+    out: dict[str, Any] = {"metrics": {**metrics.compute(), **near.compute()}}
     if target == "layout" and getattr(dataset, "with_visible", False):
         out["amodal"] = amodal.compute()
     return out

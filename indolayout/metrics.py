@@ -148,3 +148,38 @@ class AmodalAccuracy:
                                          + out[f"{region}_iou_free"]) / 2
         return out
 
+
+
+def near_camera_mask(radius: float = 1.0) -> np.ndarray:
+    """(128, 128) bool: local-map cells whose centre lies within ``radius`` m of the camera
+    (the bottom-centre of the egocentric map, ``pointnav_env.conventions.local_map_grid``)."""
+    from pointnav_env.conventions import local_map_grid  # noqa: PLC0415 - numpy-only helper
+
+    xy = local_map_grid()
+    return np.hypot(xy[..., 0], xy[..., 1]) <= radius
+
+
+@dataclass
+class NearWallRecall:
+    """Near-wall recall: of the truly occupied cells within ``radius`` m of the camera, the
+    share predicted occupied (argmax classes). The cells an agent walks into next; a mapper
+    that paints a free fan over a wall in front of it scores 0."""
+
+    radius: float = 1.0
+    _tp: int = 0
+    _n: int = 0
+
+    def __post_init__(self) -> None:
+        self._mask = near_camera_mask(self.radius)
+
+    def update(self, pred: np.ndarray, target: np.ndarray) -> None:
+        """pred, target: (B, 128, 128) class indices."""
+        pred, target = np.asarray(pred), np.asarray(target)
+        occ = (target == CLASSES["occupied"]) & self._mask
+        self._n += int(occ.sum())
+        self._tp += int((occ & (pred == CLASSES["occupied"])).sum())
+
+    def compute(self) -> dict[str, float]:
+        """``{"near_wall_recall": TP / N or nan, "near_wall_cells": N}``."""
+        return {"near_wall_recall": self._tp / self._n if self._n else float("nan"),
+                "near_wall_cells": self._n}

@@ -79,6 +79,7 @@ class TrainConfig:
     encoder_pretrained: bool | None = None  # None: the packaged weights where there are some
     encoder_weights: str | None = None       # a local torchvision ResNet-18 file
     token_grid: int | None = None            # IndoLayout tokens per side (None: the model's 8)
+    init_from: str | None = None  # fine-tune: start from this checkpoint's weights (same model)
     checkpoint_minutes: float = 5.0
     log_every: int = 20
 
@@ -148,6 +149,25 @@ def model_config(cfg: TrainConfig) -> dict[str, Any]:
     return out
 
 
+def init_model(cfg: TrainConfig) -> torch.nn.Module:
+    """The model of ``cfg.init_from`` (a checkpoint path) with its weights, in float32, for
+    fine-tuning; its class and architecture must be the ones ``cfg`` describes."""
+    from indolayout.checkpoints import load_checkpoint  # noqa: PLC0415
+
+    model, blob = load_checkpoint(cfg.init_from)
+    if blob["class"] != cfg.model:
+        raise ValueError(f"--init-from {cfg.init_from} holds a {blob['class']!r} model, not "
+                         f"{cfg.model!r}; pass --model {blob['class']}")
+    want = model_config(cfg)
+    have = dict(blob["config"])
+    differ = [k for k in want if k != "encoder_pretrained" and k in have and have[k] != want[k]]
+    if differ:
+        raise ValueError(f"--init-from {cfg.init_from} was built with "
+                         f"{ {k: have[k] for k in differ} }, this run asks for "
+                         f"{ {k: want[k] for k in differ} }; pass the same options")
+    return model.float()
+
+
 def dataset_hash(ds: IndoSceneDataset) -> str:
     """sha256 (16 hex) of the manifests of the dataset's split folders."""
     h = hashlib.sha256()
@@ -196,6 +216,8 @@ class Trainer:
         if resume_blob is not None:  # the run's own architecture (also when it predates a field)
             self._check_resumable(last, resume_blob)
             self.model = build_checkpoint_model(resume_blob).to(self.device)
+        elif cfg.init_from:
+            self.model = init_model(cfg).to(self.device)
         else:
             self.model = build_model(cfg.model, **model_config(cfg)).to(self.device)
             if cfg.encoder_weights:

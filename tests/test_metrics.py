@@ -91,3 +91,26 @@ def test_ssim_perfect_and_empty_split():
         LayoutMetrics().compute()
     with pytest.raises(ValueError, match="shape"):
         LayoutMetrics().update(p[:4], t)
+
+
+def test_near_wall_recall_counts_only_cells_within_the_radius():
+    from indolayout.metrics import NearWallRecall, near_camera_mask
+
+    mask = near_camera_mask(1.0)
+    # the camera is at the bottom-centre: cell (127, 64)'s centre is 0.0125 m ahead and
+    # 0.0125 m right of it; row 127 - 40 = 87 is 1.0125 m ahead (outside), row 88 inside
+    assert mask[127, 64] and mask[127, 63] and mask[88, 64] and not mask[87, 64]
+    assert not mask[127, 0] and not mask[0, 64]
+    # 1 m disk of 0.025 m cells, half of it in front: about pi / 2 / 0.025^2 cells
+    assert abs(mask.sum() - np.pi / 2 / 0.025 ** 2) < 40
+    target = np.full((1, 128, 128), 2, np.int64)
+    target[0, 100, 50:80] = 1  # a wall 0.69 m ahead: 30 cells, all inside the disk
+    target[0, 10, :] = 1  # a far wall: never counted
+    pred = np.full_like(target, 2)
+    pred[0, 100, 50:60] = 1  # 10 of the 30 near cells found
+    pred[0, 10, :] = 1
+    m = NearWallRecall()
+    m.update(pred, target)
+    out = m.compute()
+    assert out["near_wall_cells"] == 30 and out["near_wall_recall"] == pytest.approx(10 / 30)
+    assert np.isnan(NearWallRecall().compute()["near_wall_recall"])

@@ -192,3 +192,22 @@ def test_torchrun_ddp_two_processes(toy_layout_root, tmp_path):
     assert summary["world_size"] == 2 and summary["rank"] == 0
     assert summary["steps"] == 16 // (4 * 2)  # 16 toy samples, batch 4 per rank, 1 epoch
     assert res.stdout.count("done:") == 1
+
+
+def test_fine_tune_starts_from_the_checkpoint_weights(runs, toy_layout_root, tmp_path):
+    src = runs / "ans" / "last.pt"
+    start, _ = load_checkpoint(src)
+    trainer = Trainer(_cfg(toy_layout_root, model="ans", init_from=str(src), max_steps=1),
+                      tmp_path / "ft", progress=False)
+    for (k, x), y in zip(start.state_dict().items(), trainer.model.state_dict().values()):
+        assert torch.equal(x.float(), y.float()), k
+    fresh = Trainer(_cfg(toy_layout_root, model="ans", max_steps=1), tmp_path / "fresh",
+                    progress=False)
+    assert any(not torch.equal(x, y) for x, y in zip(start.state_dict().values(),
+                                                      fresh.model.state_dict().values()))
+    with pytest.raises(ValueError, match="holds a 'ans' model"):
+        Trainer(_cfg(toy_layout_root, model="occant", init_from=str(src)), tmp_path / "x",
+                progress=False)
+    with pytest.raises(ValueError, match="pass the same options"):
+        Trainer(_cfg(toy_layout_root, model="ans", init_from=str(src),
+                     encoder="efficientnet_lite0"), tmp_path / "y", progress=False)

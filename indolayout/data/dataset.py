@@ -294,7 +294,8 @@ class IndoSceneDataset(Dataset):
 
     Arguments:
         root_or_split_folder: a split folder, or a folder above split folders.
-        split: ``"name/subset"`` or ``"name"`` below ``root`` (None: every split folder).
+        split: ``"name/subset"`` or ``"name"`` below ``root`` (None: every split folder);
+            several joined with ``+`` (``"main/train+nav/train"``) are concatenated.
         image_size: resize RGB (and depth) to ``image_size x image_size`` (area interpolation
             for RGB, nearest for depth, so 0 = no hit stays meaningful); labels stay 128 x 128.
         augment: horizontal flip (image, depth and labels together; columns of the egocentric
@@ -325,7 +326,11 @@ class IndoSceneDataset(Dataset):
         self.augment_params = augment_params or AugmentParams()
         self._epoch = torch.zeros(1, dtype=torch.int64).share_memory_()
 
-        self.split_folders = find_split_folders(self.root, split)
+        parts = [None] if split is None else [s.strip() for s in split.split("+")]
+        if any(not s for s in parts if s is not None):
+            raise ValueError(f"bad split {split!r}: join split names with '+', e.g. "
+                             "'main/train+nav/train'")
+        self.split_folders = [f for s in parts for f in find_split_folders(self.root, s)]
         self.houses: list[HouseRecord] = []
         self.manifests: dict[str, dict[str, Any] | None] = {}
         problems: list[str] = []

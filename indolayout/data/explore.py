@@ -92,7 +92,8 @@ class ExploreConfig:
 @dataclass
 class ExploreStep:
     """One step of the exploration: the observation after ``action`` (``None`` for the
-    reset), the world pose (x, y m; yaw rad CCW from +X) and the coverage so far."""
+    reset), the world pose (x, y m; yaw rad CCW from +X), the coverage so far and whether
+    the action's forward step collided."""
 
     step: int
     action: int | None
@@ -101,6 +102,7 @@ class ExploreStep:
     y: float
     yaw: float
     coverage: float
+    collided: bool = False
 
 
 @dataclass

@@ -2,10 +2,12 @@
 :mod:`indolayout.data.format`.
 
 For every house of every requested split (:data:`indolayout.data.splits.DATASET_SPLITS`),
-build the house with the split's HouseParams, explore it to cover it
-(:mod:`indolayout.data.explore`), record every ``record_every``-th step, drop frames that
-fail the thesis' filters (:class:`FilterConfig`), and write up to ``frames_per_house`` kept
-frames.
+build the house with the split's HouseParams, walk it with the split's frame source (the
+coverage exploration of :mod:`indolayout.data.explore`, or the navigation walk of
+:mod:`indolayout.data.navwalk`), record every ``record_every``-th step, drop frames that
+fail the thesis' filters (:class:`FilterConfig`; explore splits only: navigation splits keep
+every frame and count in ``house.json["unfiltered"]`` the ones the filters would have
+dropped), and write up to ``frames_per_house`` kept frames.
 
 Resumable: a house is written into ``house_<seed>.tmp/`` and renamed to ``house_<seed>/``
 once its house.json is written, so a finished house is skipped on the next run and an
@@ -32,6 +34,7 @@ import numpy as np
 
 from indolayout.data import format as fmt
 from indolayout.data.explore import CoverageExplorer, ExploreConfig, make_house_env
+from indolayout.data.navwalk import NavigationWalker, NavWalkConfig
 from indolayout.data.splits import DATASET_SPLITS, DatasetSplit, get_split
 from pointnav_env.conventions import UNKNOWN
 from pointnav_env.provenance import provenance, write_json
@@ -82,6 +85,7 @@ class DatasetConfig:
     seed: int = 0  # exploration seed (houses come from the split's seeds)
     catalog: str = "auto"  # Sweet Home 3D: "auto" (if installed), "none", or a path
     explore: ExploreConfig = field(default_factory=ExploreConfig)
+    navwalk: NavWalkConfig = field(default_factory=NavWalkConfig)  # "navigation" splits
     filter: FilterConfig = field(default_factory=FilterConfig)
     # render at render_scale x image_size: the visible-only label is projected from the
     # finer depth (at 128 px depth the floor beyond ~2 m is too sparse to label), and the
@@ -110,11 +114,13 @@ PRESETS: dict[str, DatasetConfig] = {
     # frames (107-250 measured), a small one ~100
     "cpu": DatasetConfig(
         "cpu", 128, {"main/train": 70, "main/val": 12, "small/train": 30, "small/val": 8,
-                     "large/val": 6, "shifted/val": 8}, frames_per_house=250, record_every=2),
+                     "large/val": 6, "shifted/val": 8, "nav/train": 30, "nav/val": 6},
+        frames_per_house=250, record_every=2),
     # the thesis' order: Gibson 4+ 72 / 12 scenes, ~18k / 3k images at 512 x 512
     "paper": DatasetConfig(
         "paper", 512, {"main/train": 72, "main/val": 12, "small/train": 25, "small/val": 5,
-                       "large/val": 11, "shifted/val": 20}, frames_per_house=256,
+                       "large/val": 11, "shifted/val": 20, "nav/train": 30, "nav/val": 6},
+        frames_per_house=256,
         record_every=2, render_scale=1),
     # tests and smoke runs
     "tiny": DatasetConfig(
@@ -161,6 +167,10 @@ def split_config(config: DatasetConfig, split: DatasetSplit, catalog_resolved: s
     """The JSON config stored in (and compared against) a split's manifest."""
     d = dataclasses.asdict(config)
     d.pop("houses_per_split")
+    if split.source == "explore":  # the walk's rules do not shape these splits
+        d.pop("navwalk")
+    else:
+        d["source"] = split.source
     d.update(num_houses=config.num_houses(split.key), catalog_resolved=catalog_resolved,
              house_params=split.params.to_dict())
     return json.loads(json.dumps(d, default=str))  # tuples -> lists, as read back
@@ -207,17 +217,20 @@ def build_house(key: str, seed: int, config: DatasetConfig, folder: str | Path,
     scene_id = f"house/{seed}"
     env = make_house_env(scene_id, scene, image_size=config.image_size * config.render_scale)
     counts = dict.fromkeys(FILTER_RULES, 0)
-    poses, recorded, coverage = [], 0, 0.0
+    filtered = split.source == "explore"
+    poses, recorded, coverage, collisions = [], 0, 0.0, 0
     bar = None
     if progress:
         from tqdm import tqdm  # noqa: PLC0415
 
         bar = tqdm(total=config.frames_per_house, desc=name, unit="frame", leave=False)
     try:
-        explorer = CoverageExplorer(env, scene_id, np.random.default_rng([config.seed, seed]),
-                                    config.explore)
-        for st in explorer.run():
+        rng = np.random.default_rng([config.seed, seed])
+        walker = (CoverageExplorer(env, scene_id, rng, config.explore) if filtered
+                  else NavigationWalker(env, scene_id, rng, config.navwalk))
+        for st in walker.run():
             coverage = st.coverage
+            collisions += st.collided
             if st.step % config.record_every:
                 continue
             recorded += 1
@@ -225,10 +238,14 @@ def build_house(key: str, seed: int, config: DatasetConfig, folder: str | Path,
             reason = filter_reason(obs, config.filter)
             if reason is not None:
                 counts[reason] += 1
-                continue
+                if filtered:
+                    continue
             k = len(poses)
             fmt.write_frame(tmp, k, obs)
-            poses.append({"frame": k, "x": st.x, "y": st.y, "yaw": st.yaw, "step": st.step})
+            pose = {"frame": k, "x": st.x, "y": st.y, "yaw": st.yaw, "step": st.step}
+            if not filtered:
+                pose.update(collided=bool(st.collided), unfiltered=reason)
+            poses.append(pose)
             if bar is not None:
                 bar.update(1)
             if on_frame is not None:
@@ -241,12 +258,16 @@ def build_house(key: str, seed: int, config: DatasetConfig, folder: str | Path,
             bar.close()
     write_json(tmp / fmt.POSES_JSON, {"frames": poses})
     params = scene.metadata.params
+    kept_counts = counts if filtered else dict.fromkeys(FILTER_RULES, 0)
     info = {"scene_id": scene_id, "seed": int(seed), "split": key, "num_frames": len(poses),
-            "filter": {**counts, "kept": len(poses), "recorded": recorded},
+            "source": split.source,
+            "filter": {**kept_counts, "kept": len(poses), "recorded": recorded},
             "coverage": round(float(coverage), 6),
             "licenses": [dataclasses.asdict(r) for r in scene.metadata.licenses],
             "area_m2": float(params["area_m2"]), "num_rooms": int(params["num_rooms"]),
             "sha256": fmt.folder_checksums(tmp)}
+    if not filtered:  # what the thesis' filters would have dropped, and the walk's collisions
+        info["unfiltered"] = {**counts, "collisions": int(collisions)}
     write_json(tmp / fmt.HOUSE_JSON, info)
     if final.exists():
         shutil.rmtree(final)

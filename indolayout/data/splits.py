@@ -9,7 +9,14 @@ split         subsets       role
 ``shifted``   val           furniture models and surface materials never used in training
                             (HM3D's role): the Sweet Home 3D library ``Scopia`` and the
                             ``shifted`` material palette are held out of every other split
+``nav``       train, val    ``main``'s house distribution, but frames recorded along
+                            PointNav-like walks (:mod:`indolayout.data.navwalk`: detours,
+                            spins, walls right in front of the camera, collisions) and **not
+                            filtered**: the views a navigating agent sees
 ============  ============  ==============================================================
+
+Each split has a frame ``source``: ``"explore"`` (the thesis' coverage exploration plus its
+sample filters) or ``"navigation"`` (the unfiltered navigation walk).
 
 Every (split, subset) owns a disjoint range of house seeds, so no house is in two splits,
 and none is in the env's train / val / test sets either.
@@ -26,6 +33,7 @@ from pointnav_env.scenes.placement import FurnishParams
 
 HELD_OUT_LIBRARY = "Scopia"
 TRAIN_LIBRARIES = ("BlendSwap-CC-0", "BlendSwap-CC-BY", "KatorLegaz")
+FRAME_SOURCES = ("explore", "navigation")
 
 
 @dataclass(frozen=True)
@@ -36,6 +44,12 @@ class DatasetSplit:
     subset: str
     seed_offset: int
     params: HouseParams
+    source: str = "explore"  # "explore" | "navigation" (see the module docstring)
+
+    def __post_init__(self) -> None:
+        if self.source not in FRAME_SOURCES:
+            raise ValueError(f"unknown frame source {self.source!r}; valid: "
+                             f"{', '.join(FRAME_SOURCES)}")
 
     @property
     def key(self) -> str:
@@ -68,6 +82,8 @@ DATASET_SPLITS: dict[str, DatasetSplit] = {
         DatasetSplit("large", "val", 14_000_000, _params(_LARGE, TRAIN_LIBRARIES)),
         DatasetSplit("shifted", "val", 15_000_000,
                      _params(_MAIN, (HELD_OUT_LIBRARY,), variant="shifted")),
+        DatasetSplit("nav", "train", 16_000_000, _params(_MAIN, TRAIN_LIBRARIES), "navigation"),
+        DatasetSplit("nav", "val", 17_000_000, _params(_MAIN, TRAIN_LIBRARIES), "navigation"),
     )
 }
 
