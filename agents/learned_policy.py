@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from pointnav_env.actions import previous_action_one_hot
 from pointnav_env.waypoint_env import CROP, TO_POINTNAV, blocked_crop, goal_features
 
 WEIGHTS = Path(__file__).resolve().parent / "weights"
@@ -48,8 +49,7 @@ class LearnedLocalPolicy:
                     ) -> dict[str, np.ndarray]:
         state, planner = context["state"], context["planner"]
         blocked, sub = planner.blocked_around(state, pose[:2], CROP)
-        prev = np.zeros(4, np.float32)
-        prev[{1: 0, 2: 1, 3: 2}.get(state.last_action, 3)] = 1.0
+        prev = previous_action_one_hot(state.last_action)
         return {"map": blocked_crop(blocked, sub, tuple(float(v) for v in pose)),
                 "goal": goal_features(tuple(float(v) for v in pose), local_goal),
                 "prev_action": prev}

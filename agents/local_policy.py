@@ -10,16 +10,17 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from pointnav_env.conventions import TURN_ANGLE_DEG, wrap_angle
+from pointnav_env import se2
+from pointnav_env.actions import Action
+from pointnav_env.conventions import TURN_ANGLE_DEG
 
-MOVE_FORWARD, TURN_LEFT, TURN_RIGHT = 1, 2, 3
+MOVE_FORWARD, TURN_LEFT, TURN_RIGHT = Action.MOVE_FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT
 
 
 def heading_error(pose: np.ndarray, target_xy: np.ndarray) -> float:
     """Signed angle (rad, CCW positive) from the heading of ``pose`` (x, y, yaw) to
     ``target_xy``; both in the same frame."""
-    d = np.asarray(target_xy, float) - np.asarray(pose[:2], float)
-    return float(wrap_angle(math.atan2(d[1], d[0]) - float(pose[2])))
+    return float(se2.polar_in_frame(pose, target_xy)[1])
 
 
 class LocalPolicy(Protocol):

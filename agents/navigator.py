@@ -43,6 +43,7 @@ from agents.local_policy import (MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, HeuristicL
 from agents.mappers import Mapper
 from agents.planning import PlanConfig, Planner
 from agents.pose_correction import PoseCorrectionConfig, compose_increment, match_pose
+from pointnav_env import se2
 from pointnav_env.conventions import FORWARD_STEP, TURN_ANGLE_DEG
 from pointnav_env.measures import STOP
 
@@ -395,9 +396,7 @@ def _replace_typed(obj: Any, values: dict[str, Any]) -> Any:
 def goal_from_observation(pose: np.ndarray, pointgoal: np.ndarray) -> np.ndarray:
     """Goal (x, y) in the start frame from the pose (x, y, yaw) and (rho, phi) relative to
     the agent (phi CCW from the heading)."""
-    rho, phi = float(pointgoal[0]), float(pointgoal[1])
-    a = float(pose[2]) + phi
-    return np.array([pose[0] + rho * math.cos(a), pose[1] + rho * math.sin(a)])
+    return se2.from_polar(pose, float(pointgoal[0]), float(pointgoal[1]))
 
 
 def collision_patch_cells(grid, pose: np.ndarray, width: int, length: int,
@@ -406,12 +405,10 @@ def collision_patch_cells(grid, pose: np.ndarray, width: int, length: int,
     agent at ``pose`` (centred on its heading, the first row one cell beyond its radius),
     clipped to the grid."""
     r = grid.resolution
-    x, y, yaw = (float(v) for v in pose)
-    c, s = math.cos(yaw), math.sin(yaw)
     fwd = agent_radius + (np.arange(length) + 1.0) * r
     lat = (np.arange(width) - (width - 1) / 2) * r
     f, l = np.meshgrid(fwd, lat, indexing="ij")
-    pts = np.stack([x + c * f - s * l, y + s * f + c * l], -1).reshape(-1, 2)
+    pts = se2.from_frame(pose, np.stack([f, l], -1)).reshape(-1, 2)
     cells = grid.world_to_cell(pts)
     return cells[grid.contains(cells)]
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from agents.global_map import probs_to_channels
+from pointnav_env import se2
 from pointnav_env.conventions import LOCAL_MAP_RESOLUTION, GridSpec, wrap_angle
 
 
@@ -122,11 +123,4 @@ def compose_increment(corrected: np.ndarray, sensed_before: np.ndarray,
     at ``sensed_before``) to ``corrected``: the predicted corrected pose (x, y, yaw). In
     float64: :func:`pointnav_env.sensors.pose_in_start_frame` computes the same increment but
     returns float32, whose rounding would accumulate over hundreds of steps."""
-    x0, y0, t0 = (float(v) for v in sensed_before)
-    dx, dy = float(sensed_now[0]) - x0, float(sensed_now[1]) - y0
-    fwd = math.cos(t0) * dx + math.sin(t0) * dy
-    lat = -math.sin(t0) * dx + math.cos(t0) * dy
-    dyaw = float(wrap_angle(float(sensed_now[2]) - t0))
-    x, y, t = (float(v) for v in corrected)
-    return np.array([x + math.cos(t) * fwd - math.sin(t) * lat,
-                     y + math.sin(t) * fwd + math.cos(t) * lat, float(wrap_angle(t + dyaw))])
+    return se2.compose(corrected, se2.relative(sensed_before, sensed_now))

@@ -12,6 +12,7 @@ import numpy as np
 from gymnasium import spaces
 
 from pointnav_env.conventions import SUCCESS_DISTANCE, TURN_ANGLE_DEG, wrap_angle
+from pointnav_env.actions import ACTION_NAMES, Action
 from pointnav_env.episode_source import EpisodeGenerator, EpisodeList
 from pointnav_env.episodes import EpisodeRules, PointNavEpisode, load_episodes
 from pointnav_env.measures import STOP, Measure, default_measures
@@ -20,8 +21,7 @@ from pointnav_env.noise import NoiseConfig, Odometry, actuation_delta
 from pointnav_env.sensors import make_sensors
 from pointnav_env.simulator import MoveResult, SimConfig, Simulator
 
-MOVE_FORWARD, TURN_LEFT, TURN_RIGHT = 1, 2, 3
-ACTION_NAMES = ("STOP", "MOVE_FORWARD", "TURN_LEFT", "TURN_RIGHT")
+MOVE_FORWARD, TURN_LEFT, TURN_RIGHT = Action.MOVE_FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT
 DEFAULT_SENSORS = ("rgb", "pointgoal_with_gps_compass", "pose")
 STEP_PENALTY, SUCCESS_REWARD = 0.01, 2.5
 

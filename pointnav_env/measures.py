@@ -14,13 +14,14 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Any
 
+from pointnav_env.actions import Action
 from pointnav_env.conventions import SUCCESS_DISTANCE
 
 if TYPE_CHECKING:
     from pointnav_env.episodes import PointNavEpisode
     from pointnav_env.simulator import MoveResult, Simulator
 
-STOP = 0
+STOP = Action.STOP
 
 
 class Measure:

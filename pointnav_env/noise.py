@@ -32,6 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.stats import truncnorm
 
+from pointnav_env import se2
+
 FORWARD_TRANSLATION = ((0.014, 0.006), (0.009, 0.005))  # (mean, variance) per component
 FORWARD_ROTATION = (0.008, 0.004)
 TURN_TRANSLATION = ((0.003, 0.002), (0.003, 0.003))
@@ -115,14 +117,8 @@ class Odometry:
                rng: np.random.Generator) -> np.ndarray:
         """Integrate the true motion ``before`` -> ``after`` (world poses) seen in the agent
         frame, plus noise; returns the estimated world pose (x, y, yaw)."""
-        x0, y0, t0 = before
-        dx, dy = after[0] - x0, after[1] - y0
-        c, s = math.cos(t0), math.sin(t0)
-        fwd, lat, dyaw = c * dx + s * dy, -s * dx + c * dy, after[2] - t0
+        step = se2.relative(before, after)  # (forward, lateral, dyaw) in the agent frame
         if self.multiplier > 0:
-            noise = rng.normal(0.0, 1.0, 3) * np.array(ODOMETRY_STD) * self.multiplier
-            fwd, lat, dyaw = fwd + noise[0], lat + noise[1], dyaw + noise[2]
-        x, y, yaw = self.pose
-        ce, se = math.cos(yaw), math.sin(yaw)
-        self.pose = np.array([x + ce * fwd - se * lat, y + se * fwd + ce * lat, yaw + dyaw])
+            step = step + rng.normal(0.0, 1.0, 3) * np.array(ODOMETRY_STD) * self.multiplier
+        self.pose = se2.compose(self.pose, step)
         return self.pose

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 from gymnasium import spaces
 
+from pointnav_env import se2
 from pointnav_env.conventions import LOCAL_MAP_SIZE, wrap_angle
 
 if TYPE_CHECKING:
@@ -59,10 +60,7 @@ class DepthSensor(Sensor):
 def goal_in_agent_frame(x: float, y: float, yaw: float, goal_xy) -> np.ndarray:
     """(rho, phi): distance (m) and angle (rad, CCW, 0 = straight ahead) of a world point
     seen from pose (x, y, yaw)."""
-    dx, dy = goal_xy[0] - x, goal_xy[1] - y
-    fwd = math.cos(yaw) * dx + math.sin(yaw) * dy
-    left = -math.sin(yaw) * dx + math.cos(yaw) * dy
-    return np.array([math.hypot(fwd, left), math.atan2(left, fwd)], np.float32)
+    return se2.polar_in_frame((x, y, yaw), goal_xy).astype(np.float32)
 
 
 class PointGoalSensor(Sensor):
@@ -80,10 +78,7 @@ class PointGoalSensor(Sensor):
 def pose_in_start_frame(x: float, y: float, yaw: float, start: tuple[float, float, float]
                         ) -> np.ndarray:
     """(x, y, yaw) of a world pose relative to a start pose (x ahead, y left), float32."""
-    sx, sy, syaw = start
-    dx, dy = x - sx, y - sy
-    c, s = math.cos(syaw), math.sin(syaw)
-    return np.array([c * dx + s * dy, -s * dx + c * dy, wrap_angle(yaw - syaw)], np.float32)
+    return se2.relative(start, (x, y, yaw)).astype(np.float32)
 
 
 def episode_start(episode) -> tuple[float, float, float]:

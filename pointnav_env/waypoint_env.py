@@ -35,6 +35,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from pointnav_env import se2
+from pointnav_env.actions import MOVES, PREVIOUS_ACTION_SIZE, previous_action_one_hot
 from pointnav_env.conventions import FORWARD_STEP, TURN_ANGLE_DEG, GridSpec, wrap_angle
 from pointnav_env.navmap import NavMap
 from pointnav_env.noise import actuation_delta
@@ -72,9 +74,8 @@ def blocked_crop(blocked: np.ndarray, grid: GridSpec, pose: tuple[float, float, 
 
 def goal_features(pose: tuple[float, float, float], goal_xy: np.ndarray) -> np.ndarray:
     """(3,) float32: distance and (cos, sin) of the bearing of ``goal_xy`` from ``pose``."""
-    d = np.asarray(goal_xy, float) - np.asarray(pose[:2], float)
-    bearing = wrap_angle(math.atan2(d[1], d[0]) - pose[2])
-    return np.array([math.hypot(*d), math.cos(bearing), math.sin(bearing)], np.float32)
+    rho, bearing = se2.polar_in_frame(pose, goal_xy)
+    return np.array([rho, math.cos(bearing), math.sin(bearing)], np.float32)
 
 
 class WaypointEnv(gym.Env):
@@ -124,13 +125,12 @@ class WaypointEnv(gym.Env):
         self._k = int(self.np_random.integers(len(self.navmaps)))
         start, yaw, goal = self._sample()
         self.pose = (float(start[0]), float(start[1]), yaw)
-        self.goal, self.steps, self.prev = goal, 0, 3
+        self.goal, self.steps, self.prev = goal, 0, None
         return self._obs(), {"distance": float(np.hypot(*(goal - start)))}
 
     def _obs(self) -> dict[str, np.ndarray]:
-        prev = np.zeros(4, np.float32)
-        if self.previous_action:
-            prev[self.prev] = 1.0
+        prev = (previous_action_one_hot(self.prev) if self.previous_action
+                else np.zeros(PREVIOUS_ACTION_SIZE, np.float32))
         return {"map": blocked_crop(self.blocked[self._k], self.navmaps[self._k].grid, self.pose),
                 "goal": goal_features(self.pose, self.goal), "prev_action": prev}
 
@@ -157,7 +157,7 @@ class WaypointEnv(gym.Env):
         before = float(np.hypot(*(self.goal - np.array(self.pose[:2]))))
         hit = self._move(int(action))
         after = float(np.hypot(*(self.goal - np.array(self.pose[:2]))))
-        self.steps, self.prev = self.steps + 1, int(action)
+        self.steps, self.prev = self.steps + 1, TO_POINTNAV[int(action)]
         success = after < self.reach
         reward = before - after - 0.01 - 0.05 * hit + (1.0 if success else 0.0)
         truncated = not success and self.steps >= self.max_steps
@@ -166,4 +166,4 @@ class WaypointEnv(gym.Env):
 
 
 #: env action -> PointNav action (MOVE_FORWARD, TURN_LEFT, TURN_RIGHT)
-TO_POINTNAV = (1, 2, 3)
+TO_POINTNAV = MOVES
