@@ -16,10 +16,19 @@ name            observation keys                   what
 ``oracle``      local_map                          the env's amodal ground truth, one-hot
 ``depth``       depth                              geometric depth projection, no learning
 =============== ================================== ===========================================
+
+The table is :data:`MAPPER_REGISTRY`: one :class:`MapperEntry` per name. Every layout model
+of :data:`indolayout.models.MODELS` is a learned mapper; adding a non-learned mapper is one
+class with ``name``, ``needs`` and ``predict`` plus one entry::
+
+    MAPPER_REGISTRY["edges"] = MapperEntry("edges", lambda checkpoint=None, **kw: EdgeMapper(),
+                                           learned=False, label="Canny edges as walls")
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -28,6 +37,7 @@ import numpy as np
 import torch
 
 from indolayout.inference import predict, projection_from_classes
+from indolayout.models import MODELS, get_spec
 from indolayout.precision import resolve_precision
 from indolayout.weights import resolve_checkpoint
 from pointnav_env.conventions import CAMERA_HEIGHT, HFOV_DEG
@@ -100,7 +110,8 @@ class LearnedMapper:
         self.name = blob["class"]
         self.source = str(name_or_path)
         self.size = int(self.model.config.input_size)
-        self.depth = DepthMapper(hfov_deg, camera_height) if self.name == "occant_rgbd" else None
+        self.depth = (DepthMapper(hfov_deg, camera_height) if get_spec(self.name).needs_depth
+                      else None)
         self.needs = ("rgb", "depth") if self.depth else ("rgb",)
 
     def _rgb(self, observation: dict[str, np.ndarray]) -> torch.Tensor:
@@ -121,8 +132,37 @@ class LearnedMapper:
         return probs[0].numpy()
 
 
-LEARNED = ("indolayout", "ans", "occant", "occant_rgbd")
-MAPPERS = (*LEARNED, "oracle", "depth")
+@dataclass(frozen=True)
+class MapperEntry:
+    """One mapper name: ``build(**kw)`` makes it (``checkpoint=`` overrides a learned
+    mapper's shipped weights), ``learned`` says whether it runs a trained model, ``needs``
+    the observation keys (env sensors) it reads, ``label`` the name tables print."""
+
+    name: str
+    build: Callable[..., Mapper]
+    learned: bool
+    label: str
+    needs: tuple[str, ...] = ("rgb",)
+
+
+def _learned_entry(name: str) -> MapperEntry:
+    def build(checkpoint: str | Path | None = None, **kw: Any) -> Mapper:
+        return LearnedMapper(checkpoint or name, expect=name, **kw)
+
+    spec = MODELS[name]
+    return MapperEntry(name, build, True, spec.label,
+                       ("rgb", "depth") if spec.needs_depth else ("rgb",))
+
+
+MAPPER_REGISTRY: dict[str, MapperEntry] = {
+    **{name: _learned_entry(name) for name in MODELS},
+    "oracle": MapperEntry("oracle", lambda checkpoint=None, **kw: OracleMapper(), False,
+                          "oracle map", OracleMapper.needs),
+    "depth": MapperEntry("depth", lambda checkpoint=None, **kw: DepthMapper(**kw), False,
+                         "depth projection", DepthMapper.needs),
+}
+LEARNED = tuple(n for n, e in MAPPER_REGISTRY.items() if e.learned)
+MAPPERS = tuple(MAPPER_REGISTRY)
 
 
 def make_mapper(name: str, checkpoint: str | Path | None = None, **kw: Any) -> Mapper:
@@ -130,11 +170,7 @@ def make_mapper(name: str, checkpoint: str | Path | None = None, **kw: Any) -> M
     ``.pt``. ``checkpoint`` overrides the shipped weights of a learned mapper."""
     if name.endswith(".pt"):
         return LearnedMapper(name, **kw)
-    if name == "oracle":
-        return OracleMapper()
-    if name == "depth":
-        return DepthMapper(**kw)
-    if name in LEARNED:
-        return LearnedMapper(checkpoint or name, expect=name, **kw)
+    if name in MAPPER_REGISTRY:
+        return MAPPER_REGISTRY[name].build(checkpoint=checkpoint, **kw)
     raise ValueError(f"unknown mapper {name!r}; valid mappers: {', '.join(MAPPERS)} "
                      "(or a checkpoint path ending in .pt)")

@@ -28,7 +28,7 @@ from typing import Any
 import torch
 
 from indolayout.inference import predict
-from indolayout.models import PatchDiscriminator, build_model
+from indolayout.models import PatchDiscriminator, build_model, get_spec
 from indolayout.models.indolayout_net import LEGACY_DECODER_CHANNELS
 from indolayout.objectives import discriminator_step, generator_terms
 from indolayout.precision import (autocast_context, cpu_description, cpu_has_native_bf16,
@@ -81,8 +81,8 @@ def bench_inference(repeats: int, warmup: int) -> list[dict[str, Any]]:
     rgb = torch.rand(1, 3, 128, 128)
     proj = torch.rand(1, 2, 128, 128).round()
     models = {n: load_mapper(n) for n in SHIPPED}
-    jobs = {(n, mode): (lambda n=n, mode=mode: predict(n, models[n], rgb, proj if n == "occant_rgbd"
-                                                       else None, precision=mode))
+    jobs = {(n, mode): (lambda n=n, mode=mode: predict(
+                n, models[n], rgb, proj if get_spec(n).needs_depth else None, precision=mode))
             for n in SHIPPED for mode in MODES}
     times = _rounds(jobs, repeats, warmup)
     return [{"model": n, "precision": mode, **_summary(times[(n, mode)])} for n, mode in jobs]

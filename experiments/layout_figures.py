@@ -20,7 +20,7 @@ from indolayout.data.dataset import IndoSceneDataset  # noqa: E402
 from indolayout.data.stats import colourize  # noqa: E402
 from indolayout.evaluate import spread_subset  # noqa: E402
 from indolayout.inference import autocast, forward_logits, predict, projection_from_classes  # noqa: E402
-from indolayout.models import build_model  # noqa: E402
+from indolayout.models import build_model, get_spec  # noqa: E402
 
 
 def _params(model: torch.nn.Module) -> int:
@@ -75,7 +75,8 @@ def qualitative_grid(checkpoints: dict[str, Path], data: str, split: str, path: 
         item = ds[i]
         panels = [item["rgb"].permute(1, 2, 0).numpy(), colourize(item["layout"].numpy())]
         for name, (model, _) in loaded.items():
-            proj = projection_from_classes(item["visible"][None]) if name == "occant_rgbd" else None
+            proj = (projection_from_classes(item["visible"][None])
+                    if get_spec(name).needs_depth else None)
             _, classes = predict(name, model, item["rgb"][None], proj)
             panels.append(colourize(classes[0].numpy()))
         titles = ["RGB", "ground truth", *[(labels or {}).get(n, n) for n in loaded]]

@@ -29,12 +29,12 @@ from experiments.report import write_table
 from indolayout.checkpoints import load_checkpoint
 from indolayout.data.dataset import IndoSceneDataset
 from indolayout.evaluate import evaluate_model
+from indolayout.models import MODELS as MODEL_SPECS
 from indolayout.weights import shipped_path
 from pointnav_env.provenance import write_json
 
-MODELS = ("ans", "occant", "indolayout", "occant_rgbd")
-LABELS = {"ans": "ANS RGB", "occant": "OccAnt RGB", "indolayout": "IndoLayout",
-          "occant_rgbd": "OccAnt RGBD (uses depth)"}
+MODELS = ("ans", "occant", "indolayout", "occant_rgbd")  # the table's row order
+LABELS = {name: spec.label for name, spec in MODEL_SPECS.items()}
 VAL_SPLITS = ("main/val", "small/val", "large/val", "shifted/val", "nav/val")
 ABLATION = (("base", "ablation_base"), ("+ boundary loss", "ablation_boundary"),
             ("+ discriminator", "ablation_discriminator"), ("+ self-attention", "ablation_attention"),

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from agents.mappers import MAPPERS, make_mapper
+from agents.mappers import MAPPER_REGISTRY, MAPPERS, make_mapper
 from agents.navigator import NavigatorConfig, navigator_config
 from experiments.pointnav_runner import FOLLOWER, PPO_AGENT, RunSpec, run_tasks, sensors_for
 from experiments.pointnav_stats import bootstrap_ci, paired_comparisons
@@ -42,9 +42,9 @@ from pointnav_env.provenance import write_json
 from pointnav_env.shipped_episodes import shipped_episode_file
 
 DIFFICULTIES = ("easy", "medium", "hard")
-LABELS = {FOLLOWER: "shortest-path follower", PPO_AGENT: "end-to-end PPO (RGB)", "oracle": "oracle map", "depth": "depth projection",
-          "ans": "ANS RGB", "occant": "OccAnt RGB", "indolayout": "IndoLayout",
-          "occant_rgbd": "OccAnt RGBD (uses depth)"}
+LABELS = {FOLLOWER: "shortest-path follower", PPO_AGENT: "end-to-end PPO (RGB)",
+          **{name: entry.label for name, entry in MAPPER_REGISTRY.items()}}
+ALL_ORDER = ("oracle", "depth", "ans", "occant", "indolayout", "occant_rgbd")  # table rows
 
 
 @dataclass
@@ -124,7 +124,7 @@ def parse(argv: list[str] | None) -> PointNavConfig:
     a = p.parse_args(argv)
     mappers = a.mapper if a.mapper is not None else ([] if a.agent else ["indolayout"])
     if "all" in mappers:
-        mappers = ["oracle", "depth", "ans", "occant", "indolayout", "occant_rgbd"]
+        mappers = [*ALL_ORDER, *(m for m in MAPPERS if m not in ALL_ORDER)]
     cfg = PointNavConfig(mappers=mappers, split=a.split, num_scenes=a.num_scenes,
                          episodes_per_difficulty=a.episodes_per_difficulty, seed=a.seed,
                          workers=a.workers, max_steps=a.max_steps, video=a.video,

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.mappers import LEARNED, Mapper, make_mapper
+from agents.mappers import LEARNED, MAPPER_REGISTRY, Mapper, make_mapper
 from agents.navigator import Navigator, navigator_config
 from pointnav_env.episodes import PointNavEpisode
 from pointnav_env.sensors import episode_start, pose_in_start_frame
@@ -77,8 +77,8 @@ def sensors_for(mappers: list[str]) -> list[str]:
         m = m.partition("@")[0]
         if m in (FOLLOWER, PPO_AGENT):
             continue
-        need |= {"oracle": {"local_map"}, "depth": {"depth"}, "occant_rgbd": {"rgb", "depth"}
-                 }.get(m, {"rgb"})
+        entry = MAPPER_REGISTRY.get(m)
+        need |= set(entry.needs) if entry is not None else {"rgb"}  # else: a checkpoint .pt
     need |= {"rgb"}  # videos and the render
     return sorted(need)
 

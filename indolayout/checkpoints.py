@@ -112,8 +112,8 @@ def build_checkpoint_model(blob: dict[str, Any]) -> torch.nn.Module:
     if name not in MODELS:
         raise CheckpointError(f"checkpoint holds unknown model {name!r}; known: {list(MODELS)}")
     config = config_from_saved(name, dict(blob["config"]))
-    if name == "occant_rgbd":
-        config.pop("use_depth", None)
+    for key in MODELS[name].fixed_config:  # implied by the name, not an override
+        config.pop(key, None)
     return build_model(name, load_pretrained=False, **config)
 
 

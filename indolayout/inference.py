@@ -21,11 +21,8 @@ from contextlib import AbstractContextManager
 import torch
 from torch import nn
 
-from indolayout.models import two_channel_to_classes
+from indolayout.models import get_spec, two_channel_to_classes
 from indolayout.precision import autocast_context
-
-THREE_CLASS = frozenset({"indolayout"})
-NEEDS_DEPTH = frozenset({"occant_rgbd"})
 
 
 def projection_from_classes(visible: torch.Tensor) -> torch.Tensor:
@@ -45,7 +42,7 @@ def autocast(device: torch.device | str, enabled: bool = True) -> AbstractContex
 def forward_logits(name: str, model: nn.Module, rgb: torch.Tensor,
                    projection: torch.Tensor | None = None) -> torch.Tensor:
     """Raw logits: (B, 3, 128, 128) for IndoLayout, (B, 2, 128, 128) otherwise."""
-    if name in NEEDS_DEPTH:
+    if get_spec(name).needs_depth:
         if projection is None:
             raise ValueError(f"model {name!r} needs the depth projection (B, 2, 128, 128) "
                              "besides rgb; use a depth-free model or pass projection")
@@ -56,7 +53,7 @@ def forward_logits(name: str, model: nn.Module, rgb: torch.Tensor,
 def logits_to_probs(name: str, logits: torch.Tensor) -> torch.Tensor:
     """Logits -> (B, 3, 128, 128) float32 probabilities over (unknown, occupied, free)."""
     logits = logits.float()
-    if name in THREE_CLASS:
+    if get_spec(name).three_class:
         return logits.softmax(1)
     p = torch.sigmoid(logits)
     p_occ, p_exp = p[:, 0], p[:, 1]
@@ -65,7 +62,7 @@ def logits_to_probs(name: str, logits: torch.Tensor) -> torch.Tensor:
 
 def logits_to_classes(name: str, logits: torch.Tensor) -> torch.Tensor:
     """Logits -> (B, 128, 128) int64 classes."""
-    if name in THREE_CLASS:
+    if get_spec(name).three_class:
         return logits.argmax(1)
     return two_channel_to_classes(logits.float())
 

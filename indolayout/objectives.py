@@ -20,13 +20,14 @@ import torch.nn.functional as F
 from torch import nn
 
 from indolayout.inference import forward_logits, projection_from_classes
+from indolayout.models import get_spec
 from indolayout.losses import (discriminator_loss, generator_loss, indolayout_loss,
                                two_channel_bce)
 
 
 def target_key(name: str) -> str:
     """The batch key a model learns to predict: ``visible`` for ANS, ``layout`` otherwise."""
-    return "visible" if name == "ans" else "layout"
+    return get_spec(name).target
 
 
 def model_inputs(name: str, batch: dict[str, Any], device: torch.device,
@@ -36,7 +37,7 @@ def model_inputs(name: str, batch: dict[str, Any], device: torch.device,
     if channels_last:
         rgb = rgb.contiguous(memory_format=torch.channels_last)
     proj = None
-    if name == "occant_rgbd":
+    if get_spec(name).needs_depth:
         proj = projection_from_classes(batch["visible"]).to(device)
     return rgb, proj
 
@@ -53,7 +54,8 @@ def generator_terms(name: str, model: nn.Module, batch: dict[str, Any], device: 
     rgb, proj = model_inputs(name, batch, device, channels_last)
     target = batch[target_key(name)].to(device)
     logits = forward_logits(name, model, rgb, proj)
-    if name == "indolayout":
+    spec = get_spec(name)
+    if spec.adversarial:
         fake = disc(logits.softmax(1)) if disc is not None else None
         terms = indolayout_loss(logits.float(), target, None, use_boundary=use_boundary)
         if fake is not None:
@@ -62,7 +64,7 @@ def generator_terms(name: str, model: nn.Module, batch: dict[str, Any], device: 
         total = terms["total"]
     else:
         terms = {"bce": two_channel_bce(logits.float(), target)}
-        if name == "occant" and getattr(_unwrap(model), "last_projection_logits", None) is not None:
+        if spec.aux_visible and getattr(_unwrap(model), "last_projection_logits", None) is not None:
             terms["bce_visible"] = two_channel_bce(
                 _unwrap(model).last_projection_logits.float(), batch["visible"].to(device))
         total = sum(terms.values())

@@ -41,7 +41,7 @@ from indolayout.checkpoints import (build_checkpoint_model, read_checkpoint, sav
                                     unpack_state)
 from indolayout.data.dataset import IndoSceneDataset
 from indolayout.evaluate import evaluate_model
-from indolayout.models import (ENCODERS, MODELS, PatchDiscriminator, build_model,
+from indolayout.models import (ENCODERS, MODELS, PatchDiscriminator, build_model, get_spec,
                                load_torchvision_weights)
 from indolayout.objectives import discriminator_step, generator_terms, target_key
 from indolayout.precision import PRECISIONS, autocast_context, resolve_precision
@@ -86,7 +86,7 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.model not in MODELS:
             raise ValueError(f"unknown model {self.model!r}; valid models: {', '.join(MODELS)}")
-        if self.model != "indolayout" and not (self.attention and self.discriminator
+        if not MODELS[self.model].tokens and not (self.attention and self.discriminator
                                                and self.boundary):
             raise ValueError("the ablation switches (no attention / discriminator / boundary) "
                              "apply to indolayout only")
@@ -99,7 +99,7 @@ class TrainConfig:
         if self.encoder_weights and self.encoder != "resnet18":
             raise ValueError("--encoder-weights is a torchvision ResNet-18 file; it needs "
                              "--encoder resnet18 (efficientnet_lite0 loads its packaged weights)")
-        if self.token_grid is not None and self.model != "indolayout":
+        if self.token_grid is not None and not MODELS[self.model].tokens:
             raise ValueError("--token-grid applies to indolayout only")
 
     @property
@@ -142,7 +142,7 @@ def model_config(cfg: TrainConfig) -> dict[str, Any]:
     """The model config overrides of a training config."""
     out: dict[str, Any] = {"input_size": cfg.input_size, "encoder": cfg.encoder,
                            "encoder_pretrained": cfg.pretrained_encoder}
-    if cfg.model == "indolayout":
+    if get_spec(cfg.model).tokens:
         out["attention"] = cfg.attention
         if cfg.token_grid is not None:
             out["token_grid"] = cfg.token_grid
@@ -225,7 +225,7 @@ class Trainer:
         if cfg.channels_last:
             self.model = self.model.to(memory_format=torch.channels_last)
         self.disc = (PatchDiscriminator().to(self.device)
-                     if cfg.model == "indolayout" and cfg.discriminator else None)
+                     if get_spec(cfg.model).adversarial and cfg.discriminator else None)
         self.opt = torch.optim.AdamW(self.model.parameters(), lr=cfg.lr,
                                      weight_decay=cfg.weight_decay)
         self.disc_opt = (torch.optim.Adam(self.disc.parameters(), lr=cfg.disc_lr,

@@ -176,3 +176,22 @@ def test_efficientnet_encoder_shapes(name):
         build_model(name, encoder="vgg16")
     with pytest.raises(ValueError, match="no pretrained ResNet-18"):
         build_model(name, encoder_pretrained=True)
+
+
+def test_registry_entries_describe_their_models():
+    """Each registry field matches what the built model does: output channels, depth input,
+    and the mapper table follows the model table."""
+    from agents.mappers import LEARNED, MAPPER_REGISTRY
+    from indolayout.models import MODELS, build_model, get_spec
+
+    for name, spec in MODELS.items():
+        model = build_model(name, encoder_pretrained=False).eval()
+        rgb = torch.rand(1, 3, 128, 128)
+        with torch.no_grad():
+            out = model(rgb, torch.zeros(1, 2, 128, 128)) if spec.needs_depth else model(rgb)
+        assert out.shape[1] == (3 if spec.three_class else 2), name
+        assert MAPPER_REGISTRY[name].learned and MAPPER_REGISTRY[name].label == spec.label
+        assert ("depth" in MAPPER_REGISTRY[name].needs) == spec.needs_depth
+    assert set(LEARNED) == set(MODELS)
+    with pytest.raises(ValueError, match="valid models"):
+        get_spec("unet")

@@ -1,6 +1,7 @@
 """Layout models (pure torch: usable on any image, no env needed).
 
-``MODELS`` maps a name to (class, config class); an unknown name raises with the list.
+``MODELS`` maps a name to its :class:`~indolayout.models.registry.ModelSpec` (class, config
+class and what the name implies); an unknown name raises with the list.
 ``ENCODERS`` lists the RGB encoders every model can use (``encoder=`` in its config)."""
 
 from __future__ import annotations
@@ -15,44 +16,30 @@ from indolayout.models.efficientnet_lite import (EfficientNetLite0, EfficientNet
                                                  load_pretrained, pretrained_weights_path)
 from indolayout.models.encoders import ENCODER_CHANNELS, ENCODERS, build_encoder
 from indolayout.models.indolayout_net import IndoLayout, IndoLayoutConfig, PatchDiscriminator
+from indolayout.models.registry import MODELS, ModelSpec, get_spec
 from indolayout.models.resnet import ResNet18, load_torchvision_weights
-
-MODELS: dict[str, tuple[type, type]] = {
-    "indolayout": (IndoLayout, IndoLayoutConfig),
-    "ans": (ANSRGB, ANSConfig),
-    "occant": (OccAnt, OccAntConfig),
-    "occant_rgbd": (OccAnt, OccAntConfig),
-}
-
-
-def _check_name(name: str) -> None:
-    if name not in MODELS:
-        raise ValueError(f"unknown model {name!r}; valid models: {', '.join(MODELS)}")
 
 
 def build_model(name: str, *, load_pretrained: bool = True, **config: Any) -> nn.Module:
     """A model by name with config overrides, e.g. ``build_model("indolayout", input_size=256,
     encoder="efficientnet_lite0", encoder_pretrained=True)``. ``load_pretrained=False`` skips
     loading the encoder's packaged weights (for a checkpoint's state dict to follow)."""
-    _check_name(name)
-    cls, cfg_cls = MODELS[name]
-    if name == "occant_rgbd":
-        config = {**config, "use_depth": True}
-    return cls(cfg_cls(**config), load_pretrained=load_pretrained)
+    spec = get_spec(name)
+    config = {**config, **spec.fixed_config}
+    return spec.model_class(spec.config_class(**config), load_pretrained=load_pretrained)
 
 
 def config_from_saved(name: str, saved: dict[str, Any]) -> dict[str, Any]:
     """A model config saved in a checkpoint -> constructor arguments: lists become tuples and
     fields the checkpoint predates get the values it was built with (the config class's
     ``saved_defaults``, e.g. IndoLayout's 2 x 2 token grid at 128 px), not today's defaults."""
-    _check_name(name)
-    cfg_cls = MODELS[name][1]
+    cfg_cls = get_spec(name).config_class
     values = {**cfg_cls.saved_defaults(saved), **saved}
     return {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
 
 
 __all__ = ["ANSRGB", "ANSConfig", "ENCODERS", "ENCODER_CHANNELS", "EfficientNetLite0",
            "EfficientNetLite0Features", "IndoLayout", "IndoLayoutConfig", "MODELS", "OccAnt",
-           "OccAntConfig", "PatchDiscriminator", "ResNet18", "build_encoder", "build_model",
-           "config_from_saved", "load_pretrained", "load_torchvision_weights",
+           "ModelSpec", "OccAntConfig", "PatchDiscriminator", "ResNet18", "build_encoder", "build_model",
+           "config_from_saved", "get_spec", "load_pretrained", "load_torchvision_weights",
            "pretrained_weights_path", "two_channel_to_classes"]
