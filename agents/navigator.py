@@ -31,7 +31,6 @@ is then tracked with the pose, as with a point goal given once) and whatever the
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 from typing import Any
 

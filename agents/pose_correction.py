@@ -13,7 +13,6 @@ hundred cells x a few hundred candidates is one vectorised lookup (~10 ms).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np

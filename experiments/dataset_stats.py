@@ -17,7 +17,6 @@ rendered images), and says so.
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
 import time
 import warnings
@@ -26,9 +25,9 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 
+from indolayout.data import format as fmt
 from indolayout.data.dataset import IndoSceneDataset, find_split_folders, make_loader
 from indolayout.data.stats import dataset_stats, sample_grid, stats_markdown
 from pointnav_env.provenance import provenance, write_atomic, write_json
@@ -54,23 +53,19 @@ def write_synthetic_split(folder: Path, houses: int = 2, frames: int = 64, size:
     rng = np.random.default_rng(seed)
     yy, xx = np.mgrid[0:size, 0:size].astype(np.float32) / size
     for h in range(houses):
-        d = folder / f"house_{h}"
-        for sub in ("rgb", "depth", "layout", "visible"):
-            (d / sub).mkdir(parents=True, exist_ok=True)
+        d = folder / fmt.house_dirname(h)
         rows = []
         for f in range(frames):
             base = np.stack([xx, yy, (xx + yy) / 2], -1) * 200 + rng.normal(0, 12, (size, size, 3))
-            cv2.imwrite(str(d / "rgb" / f"{f:06d}.png"), np.clip(base, 0, 255).astype(np.uint8))
-            depth = (1000 + 3000 * yy + rng.normal(0, 20, (size, size))).astype(np.uint16)
-            cv2.imwrite(str(d / "depth" / f"{f:06d}.png"), depth)
             lab = rng.integers(0, 3, (128, 128), dtype=np.uint8)
-            cv2.imwrite(str(d / "layout" / f"{f:06d}.png"), lab * 127)
-            cv2.imwrite(str(d / "visible" / f"{f:06d}.png"), np.where(lab == 1, 0, lab) * 127)
+            fmt.write_frame(d, f, {
+                "rgb": np.clip(base, 0, 255).astype(np.uint8),
+                "depth": 1.0 + 3.0 * yy + rng.normal(0, 0.02, (size, size)),
+                "local_map": lab, "visible_map": np.where(lab == 1, 0, lab)})
             rows.append({"frame": f, "x": 0.0, "y": 0.0, "yaw": 0.0, "step": f})
-        (d / "poses.json").write_text(json.dumps({"frames": rows}))
-        (d / "house.json").write_text(json.dumps({"scene_id": f"synthetic_{h}", "seed": h,
-                                                  "split": "synthetic/train",
-                                                  "num_frames": frames}))
+        fmt.write_poses(d, rows)
+        fmt.write_house_json(d, {"scene_id": f"synthetic_{h}", "seed": h,
+                                 "split": "synthetic/train", "num_frames": frames})
     return folder
 
 

@@ -15,7 +15,7 @@ import numpy as np
 from gymnasium import spaces
 
 from pointnav_env import se2
-from pointnav_env.conventions import LOCAL_MAP_SIZE, wrap_angle
+from pointnav_env.conventions import LOCAL_MAP_SIZE
 
 if TYPE_CHECKING:
     from pointnav_env.episodes import PointNavEpisode

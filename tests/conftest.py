@@ -63,8 +63,9 @@ def write_toy_layout_dataset(root: Path, frames: int = 8, houses: int = 2, size:
     import hashlib
     import json
 
-    import cv2
     import numpy as np
+
+    from indolayout.data import format as fmt
 
     def sha(p: Path) -> str:
         return hashlib.sha256(p.read_bytes()).hexdigest()
@@ -74,9 +75,7 @@ def write_toy_layout_dataset(root: Path, frames: int = 8, houses: int = 2, size:
         manifest_houses = {}
         for h in range(houses):
             seed = 100 * TOY_SPLITS.index(split) + h
-            d = folder / f"house_{seed}"
-            for sub in ("rgb", "depth", "layout", "visible"):
-                (d / sub).mkdir(parents=True, exist_ok=True)
+            d = folder / fmt.house_dirname(seed)
             rows = []
             for k in range(frames):
                 reach = 40 + 8 * ((k + h) % 8)          # rows of free space ahead
@@ -88,22 +87,17 @@ def write_toy_layout_dataset(root: Path, frames: int = 8, houses: int = 2, size:
                 layout[128 - reach:, :16] = 1
                 visible = layout.copy()
                 visible[128 - reach: 128 - reach + reach // 3] = 0
-                name = f"{k:06d}.png"
-                cv2.imwrite(str(d / "rgb" / name), rgb[..., ::-1])
-                cv2.imwrite(str(d / "depth" / name), np.full((size, size), 1500, np.uint16))
-                cv2.imwrite(str(d / "layout" / name), layout * 127)
-                cv2.imwrite(str(d / "visible" / name), visible * 127)
+                fmt.write_frame(d, k, {"rgb": rgb, "depth": np.full((size, size), 1.5),
+                                       "local_map": layout, "visible_map": visible})
                 rows.append({"frame": k, "x": 0.1 * k, "y": 0.0, "yaw": 0.0, "step": k})
-            (d / "poses.json").write_text(json.dumps({"frames": rows}))
-            files = sorted(p for p in d.rglob("*") if p.is_file())
-            (d / "house.json").write_text(json.dumps({
-                "scene_id": d.name, "seed": seed, "split": split, "num_frames": frames,
-                "filter": {}, "coverage": 1.0, "licenses": [],
-                "sha256": {str(p.relative_to(d)): sha(p) for p in files}}))
+            fmt.write_poses(d, rows)
+            fmt.write_house_json(d, {"scene_id": d.name, "seed": seed, "split": split,
+                                     "num_frames": frames, "filter": {}, "coverage": 1.0,
+                                     "licenses": []})
             manifest_houses[d.name] = {"num_frames": frames,
                                        "sha256_house_json": sha(d / "house.json")}
         (folder / "manifest.json").write_text(json.dumps({
-            "format": "indoscene-v1", "split": split, "config": {"toy": True}, "provenance": {},
+            "format": fmt.FORMAT, "split": split, "config": {"toy": True}, "provenance": {},
             "houses": manifest_houses, "totals": {"houses": houses, "frames": houses * frames}}))
     return root
 

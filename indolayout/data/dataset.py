@@ -36,10 +36,8 @@ into shared memory, so persistent DataLoader workers see it too.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -49,204 +47,16 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset, Sampler
 
-from pointnav_env.conventions import FREE, LOCAL_MAP_SIZE, OCCUPIED, UNKNOWN
+from indolayout.data.format import (FORMAT, LABEL_SCALE, CorruptSampleError,
+                                    DatasetIntegrityError, read_depth, read_label, read_rgb,
+                                    sha256_file)
+from indolayout.data.houses import (MAKE_HINT, HouseRecord, find_split_folders, load_houses,
+                                    verify_houses)
 
-FORMAT = "indoscene-v1"
-LABEL_SCALE = 127
-"""A label PNG stores ``class * LABEL_SCALE``."""
-MAKE_HINT = "generate it with `python -m experiments.make_dataset` (see its --help)"
-
-_LUT = np.full(256, -1, dtype=np.int8)
-_LUT[UNKNOWN * LABEL_SCALE] = UNKNOWN
-_LUT[OCCUPIED * LABEL_SCALE] = OCCUPIED
-_LUT[FREE * LABEL_SCALE] = FREE
-
-
-class CorruptSampleError(RuntimeError):
-    """An image of the dataset cannot be read or has the wrong shape, dtype or values."""
-
-
-class DatasetIntegrityError(ValueError):
-    """``verify=True`` found files whose sha256 does not match ``house.json`` (all listed)."""
-
-
-# --- reading one file ---------------------------------------------------------------------
-
-def read_rgb(path: Path) -> np.ndarray:
-    """(H, W, 3) uint8 RGB; :class:`CorruptSampleError` naming the file if unreadable."""
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if img is None or img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
-        raise CorruptSampleError(_bad(path, img, "an 8-bit 3-channel PNG"))
-    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
-
-
-def read_depth(path: Path) -> np.ndarray:
-    """(H, W) float32 metres (0 = no hit) from a 16-bit millimetre PNG."""
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None or img.ndim != 2 or img.dtype != np.uint16:
-        raise CorruptSampleError(_bad(path, img, "a 16-bit 1-channel PNG"))
-    return img.astype(np.float32) * np.float32(0.001)
-
-
-def read_label(path: Path) -> np.ndarray:
-    """(128, 128) int8 class indices from an 8-bit ``class * 127`` PNG."""
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None or img.dtype != np.uint8 or img.shape != (LOCAL_MAP_SIZE, LOCAL_MAP_SIZE):
-        raise CorruptSampleError(_bad(path, img, f"an 8-bit {LOCAL_MAP_SIZE} x "
-                                                 f"{LOCAL_MAP_SIZE} 1-channel PNG"))
-    classes = _LUT[img]
-    if (classes < 0).any():
-        bad = np.unique(img[classes < 0])[:8].tolist()
-        raise CorruptSampleError(f"{path}: label values {bad} are not class * {LABEL_SCALE} "
-                                 f"(allowed 0, 127, 254); regenerate this house")
-    return classes
-
-
-def _bad(path: Path, img: np.ndarray | None, want: str) -> str:
-    if not path.exists():
-        return f"{path}: file missing (expected {want}); regenerate this house"
-    got = "unreadable (truncated or not a PNG)" if img is None else (
-        f"shape {img.shape} dtype {img.dtype}")
-    return f"{path}: {got}, expected {want}; regenerate this house"
-
-
-def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
-# --- finding split folders and houses -----------------------------------------------------
-
-def _is_split_folder(p: Path) -> bool:
-    return (p / "manifest.json").is_file() or any(
-        c.is_dir() and c.name.startswith("house_") for c in p.iterdir())
-
-
-def find_split_folders(root: str | Path, split: str | None = None) -> list[Path]:
-    """Split folders under ``root``.
-
-    ``root`` may be a split folder itself, a dataset name folder (``data/indoscene/main``,
-    holding subsets) or a dataset root (``data/indoscene``, holding ``<name>/<subset>``).
-    ``split`` narrows the search: ``"main/train"`` or ``"main"`` (all its subsets).
-    Folders ending in ``.tmp`` are skipped. Raises ValueError when nothing is found.
-    """
-    root = Path(root)
-    if not root.is_dir():
-        raise ValueError(f"dataset folder {root} does not exist; {MAKE_HINT}")
-    base = root / split if split else root
-    if split and not base.is_dir():
-        raise ValueError(f"no split {split!r} under {root} (no folder {base}); {MAKE_HINT}")
-    found: list[Path] = []
-    if _is_split_folder(base):
-        found.append(base)
-    else:
-        for child in sorted(base.iterdir()):
-            if not child.is_dir() or child.name.endswith(".tmp"):
-                continue
-            if _is_split_folder(child):
-                found.append(child)
-                continue
-            found.extend(g for g in sorted(child.iterdir()) if g.is_dir()
-                         and not g.name.endswith(".tmp") and _is_split_folder(g))
-    if not found:
-        raise ValueError(f"no split folder (a folder with manifest.json or house_* folders) "
-                         f"under {base}; {MAKE_HINT}")
-    return found
-
-
-@dataclass(frozen=True)
-class HouseRecord:
-    """One finished house folder: its frames and poses (from poses.json), its house.json."""
-
-    folder: Path
-    split: str
-    frames: np.ndarray  # (n,) int64
-    poses: np.ndarray  # (n, 3) float32 [x, y, yaw]
-    info: dict[str, Any]
-
-    @property
-    def name(self) -> str:
-        return self.folder.name
-
-
-def _split_name(folder: Path, manifest: dict[str, Any] | None) -> str:
-    if manifest and isinstance(manifest.get("split"), str):
-        return manifest["split"]
-    return f"{folder.parent.name}/{folder.name}"
-
-
-def _read_json(path: Path) -> Any:
-    try:
-        return json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise CorruptSampleError(f"{path}: cannot read JSON ({e}); regenerate this house") from e
-
-
-def load_houses(split_folder: Path) -> tuple[list[HouseRecord], dict[str, Any] | None]:
-    """Finished houses of one split folder (sorted by name) and its manifest (or None).
-
-    Unfinished houses (no house.json) are skipped with a warning; ``.tmp`` folders silently.
-    """
-    manifest_path = split_folder / "manifest.json"
-    manifest = _read_json(manifest_path) if manifest_path.is_file() else None
-    if manifest is not None and manifest.get("format", FORMAT) != FORMAT:
-        raise ValueError(f"{manifest_path}: format {manifest.get('format')!r}, this loader "
-                         f"reads {FORMAT!r}; regenerate the dataset")
-    split = _split_name(split_folder, manifest)
-    houses: list[HouseRecord] = []
-    for folder in sorted(p for p in split_folder.iterdir()
-                         if p.is_dir() and p.name.startswith("house_")):
-        if folder.name.endswith(".tmp"):
-            continue
-        if not (folder / "house.json").is_file():
-            warnings.warn(f"ignoring unfinished house {folder} (no house.json); finish it by "
-                          f"re-running the generator, which resumes", stacklevel=3)
-            continue
-        info = _read_json(folder / "house.json")
-        poses_doc = _read_json(folder / "poses.json")
-        rows = sorted(poses_doc["frames"], key=lambda r: int(r["frame"]))
-        frames = np.array([int(r["frame"]) for r in rows], dtype=np.int64)
-        poses = np.array([[r["x"], r["y"], r["yaw"]] for r in rows],
-                         dtype=np.float32).reshape(-1, 3)
-        n_declared = info.get("num_frames")
-        if n_declared is not None and int(n_declared) != len(frames):
-            raise CorruptSampleError(f"{folder}: house.json says {n_declared} frames, "
-                                     f"poses.json lists {len(frames)}; regenerate this house")
-        houses.append(HouseRecord(folder, split, frames, poses, info))
-    return houses, manifest
-
-
-def verify_houses(houses: Sequence[HouseRecord], manifest: dict[str, Any] | None,
-                  split_folder: Path) -> list[str]:
-    """Every mismatch between the files and their sha256 in house.json (and of house.json
-    against the manifest), one line per file; empty when all match."""
-    problems: list[str] = []
-    listed = (manifest or {}).get("houses", {})
-    for h in houses:
-        want_house = listed.get(h.name, {}).get("sha256_house_json")
-        if want_house and sha256_file(h.folder / "house.json") != want_house:
-            problems.append(f"{h.folder / 'house.json'}: sha256 differs from manifest.json")
-        table = h.info.get("sha256")
-        if not table:
-            problems.append(f"{h.folder / 'house.json'}: no sha256 table to verify against")
-            continue
-        for rel, want in sorted(table.items()):
-            path = h.folder / rel
-            if not path.exists() and (split_folder / rel).exists():
-                path = split_folder / rel
-            if not path.is_file():
-                problems.append(f"{path}: missing")
-            elif sha256_file(path) != want:
-                problems.append(f"{path}: sha256 mismatch")
-        for path in sorted(q for q in h.folder.rglob("*") if q.is_file()):
-            rel = path.relative_to(h.folder).as_posix()
-            if rel != "house.json" and rel not in table:
-                problems.append(f"{path}: not listed in house.json")
-    return problems
-
+__all__ = ["FORMAT", "LABEL_SCALE", "MAKE_HINT", "AugmentParams", "CorruptSampleError",
+           "DatasetIntegrityError", "EpochShuffleSampler", "HouseRecord", "IndoSceneDataset",
+           "color_jitter", "find_split_folders", "load_houses", "make_loader", "read_depth",
+           "read_label", "read_rgb", "sha256_file", "verify_houses"]
 
 # --- augmentation -------------------------------------------------------------------------
 

@@ -31,6 +31,8 @@ from typing import Any
 import cv2
 import numpy as np
 
+from pointnav_env.conventions import FREE, LOCAL_MAP_SIZE, OCCUPIED, UNKNOWN
+
 FORMAT = "indoscene-v1"
 LABEL_SCALE = 127
 DEPTH_MAX_MM = 65535
@@ -130,9 +132,89 @@ def read_frame(folder: str | Path, k: int) -> dict[str, np.ndarray]:
             "visible_map": decode_label(_read_png(folder / "visible" / name))}
 
 
+def write_poses(folder: str | Path, frames: list[dict[str, Any]]) -> None:
+    """Write a house folder's poses.json: ``frames`` of ``{"frame", "x", "y", "yaw",
+    "step", ...}`` (world frame, metres, radians)."""
+    (Path(folder) / POSES_JSON).write_text(json.dumps({"frames": frames}, indent=1,
+                                                      default=_json_default))
+
+
+def write_house_json(folder: str | Path, info: dict[str, Any]) -> dict[str, Any]:
+    """Write house.json LAST (it marks the house finished): ``info`` (needs ``num_frames``)
+    plus the sha256 of every other file of the folder. Returns what was written."""
+    if "num_frames" not in info:
+        raise ValueError("house.json needs num_frames")
+    info = {**info, "sha256": folder_checksums(folder)}
+    (Path(folder) / HOUSE_JSON).write_text(json.dumps(info, indent=1, default=_json_default))
+    return info
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
 def read_poses(folder: str | Path) -> list[dict[str, Any]]:
     """The ``frames`` list of a house folder's poses.json."""
     return json.loads((Path(folder) / POSES_JSON).read_text())["frames"]
+
+
+# --- reading one file, checked (the loader's readers) -------------------------------------
+_LUT = np.full(256, -1, dtype=np.int8)
+_LUT[UNKNOWN * LABEL_SCALE] = UNKNOWN
+_LUT[OCCUPIED * LABEL_SCALE] = OCCUPIED
+_LUT[FREE * LABEL_SCALE] = FREE
+
+
+class CorruptSampleError(RuntimeError):
+    """An image of the dataset cannot be read or has the wrong shape, dtype or values."""
+
+
+class DatasetIntegrityError(ValueError):
+    """``verify=True`` found files whose sha256 does not match ``house.json`` (all listed)."""
+
+
+
+def read_rgb(path: Path) -> np.ndarray:
+    """(H, W, 3) uint8 RGB; :class:`CorruptSampleError` naming the file if unreadable."""
+    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if img is None or img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
+        raise CorruptSampleError(_bad(path, img, "an 8-bit 3-channel PNG"))
+    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+
+def read_depth(path: Path) -> np.ndarray:
+    """(H, W) float32 metres (0 = no hit) from a 16-bit millimetre PNG."""
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None or img.ndim != 2 or img.dtype != np.uint16:
+        raise CorruptSampleError(_bad(path, img, "a 16-bit 1-channel PNG"))
+    return img.astype(np.float32) * np.float32(0.001)
+
+
+def read_label(path: Path) -> np.ndarray:
+    """(128, 128) int8 class indices from an 8-bit ``class * 127`` PNG."""
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None or img.dtype != np.uint8 or img.shape != (LOCAL_MAP_SIZE, LOCAL_MAP_SIZE):
+        raise CorruptSampleError(_bad(path, img, f"an 8-bit {LOCAL_MAP_SIZE} x "
+                                                 f"{LOCAL_MAP_SIZE} 1-channel PNG"))
+    classes = _LUT[img]
+    if (classes < 0).any():
+        bad = np.unique(img[classes < 0])[:8].tolist()
+        raise CorruptSampleError(f"{path}: label values {bad} are not class * {LABEL_SCALE} "
+                                 f"(allowed 0, 127, 254); regenerate this house")
+    return classes
+
+
+def _bad(path: Path, img: np.ndarray | None, want: str) -> str:
+    if not path.exists():
+        return f"{path}: file missing (expected {want}); regenerate this house"
+    got = "unreadable (truncated or not a PNG)" if img is None else (
+        f"shape {img.shape} dtype {img.dtype}")
+    return f"{path}: {got}, expected {want}; regenerate this house"
+
 
 
 # --- checksums ----------------------------------------------------------------------------

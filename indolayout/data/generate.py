@@ -256,7 +256,7 @@ def build_house(key: str, seed: int, config: DatasetConfig, folder: str | Path,
         env.close()
         if bar is not None:
             bar.close()
-    write_json(tmp / fmt.POSES_JSON, {"frames": poses})
+    fmt.write_poses(tmp, poses)
     params = scene.metadata.params
     kept_counts = counts if filtered else dict.fromkeys(FILTER_RULES, 0)
     info = {"scene_id": scene_id, "seed": int(seed), "split": key, "num_frames": len(poses),
@@ -264,11 +264,10 @@ def build_house(key: str, seed: int, config: DatasetConfig, folder: str | Path,
             "filter": {**kept_counts, "kept": len(poses), "recorded": recorded},
             "coverage": round(float(coverage), 6),
             "licenses": [dataclasses.asdict(r) for r in scene.metadata.licenses],
-            "area_m2": float(params["area_m2"]), "num_rooms": int(params["num_rooms"]),
-            "sha256": fmt.folder_checksums(tmp)}
+            "area_m2": float(params["area_m2"]), "num_rooms": int(params["num_rooms"])}
     if not filtered:  # what the thesis' filters would have dropped, and the walk's collisions
         info["unfiltered"] = {**counts, "collisions": int(collisions)}
-    write_json(tmp / fmt.HOUSE_JSON, info)
+    fmt.write_house_json(tmp, info)
     if final.exists():
         shutil.rmtree(final)
     os.replace(tmp, final)
