@@ -205,7 +205,6 @@ class Trainer:
         self.cfg, self.out, self.progress = cfg, Path(out), progress
         self.rank, self.world, self.device = dist_utils.setup()
         torch.manual_seed(cfg.seed)
-        np.random.seed(cfg.seed)
         self.train_ds = IndoSceneDataset(cfg.data_root, cfg.train_split,
                                          image_size=cfg.input_size, augment=cfg.augment,
                                          seed=cfg.seed)
