@@ -1,6 +1,6 @@
 """Local policies: pose + local goal -> action.
 
-The noise-free one is OccAnt's heuristic (REFERENCE section 5): forward when the heading
+The noise-free one is OccAnt's heuristic (OccAnt, ECCV 2020): forward when the heading
 error to the local goal is within 0.9 x the turn angle, else turn toward it."""
 
 from __future__ import annotations

@@ -1,11 +1,11 @@
-"""The OccAnt-style PointNav agent (REFERENCE section 5, noise-free setting).
+"""The OccAnt-style PointNav agent (OccAnt, ECCV 2020, noise-free setting).
 
 Each step: the mapper predicts a local map, :func:`agents.global_map.register` warps it into
 the allocentric global map (the episode's start frame, 961 x 961 at 0.05 m) with the pose
 sensor, A* plans on the planning map toward the goal, a local goal 0.25 m along the path is
 chosen and the local policy steers to it.
 
-Rules (OccAnt's navigator, REFERENCE section 5, with the details it leaves open chosen on
+Rules (OccAnt's navigator, OccAnt, ECCV 2020, with the details it leaves open chosen on
 ``train`` houses; README "The agent"): 3 initial in-place turns (toward the goal's side); STOP when the estimated goal
 is within 0.15 m (OccAnt: 0.2; see ``NavigatorConfig.stop_distance``); the local goal is the
 farthest point of the plan within 1 m in a straight line of sight (OccAnt: 0.25 m along the

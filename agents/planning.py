@@ -95,7 +95,7 @@ class Planner:
                 goal_cell: np.ndarray | None, block_cells: float | None = None,
                 use_map: bool = True) -> np.ndarray:
         """The clearance costmap (float32, ``inf`` = blocked) on a window (r0, r1, c0, c1):
-        mapped obstacles (REFERENCE section 5: P(occ) > t and P(exp) > t; unknown is free)
+        mapped obstacles (OccAnt, ECCV 2020: P(occ) > t and P(exp) > t; unknown is free)
         and collision cells push costs up, visited cells cost 1, the goal square is free.
         ``use_map=False`` leaves the mapper's obstacles out (collision marks only)."""
         r0, r1, c0, c1 = window

@@ -1,7 +1,7 @@
 """One interface over every layout model: what it takes, and its output as 3-class
 probabilities and classes.
 
-Every model is evaluated through the same conversion (REFERENCE section 3):
+Every model is evaluated through the same conversion (thesis ch. 5):
 
 * IndoLayout: softmax over its 3 logits; classes = argmax.
 * Two-channel models (ANS, OccAnt): ``p_exp = sigmoid(explored)``, ``p_occ =

@@ -1,4 +1,4 @@
-"""Training losses (REFERENCE section 3).
+"""Training losses (thesis ch. 5).
 
 IndoLayout: ``L = L_CE + 0.001 * L_bdry + 0.01 * L_gen`` with class-weighted cross-entropy
 (weights 1, 3, 2 for unknown, occupied, free, as in the public code), a boundary loss (L1

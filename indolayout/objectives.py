@@ -1,4 +1,4 @@
-"""What each model is trained on, and its loss on one batch (REFERENCE section 3).
+"""What each model is trained on, and its loss on one batch (thesis ch. 5).
 
 * ``indolayout``: ``L = CE_w + 0.001 * L_bdry + 0.01 * L_gen`` against the amodal layout,
   with a patch discriminator trained alternately (real = one-hot ground truth, fake = the

@@ -51,6 +51,7 @@ HFOV_DEG: float = 90.0
 FORWARD_STEP: float = 0.25
 TURN_ANGLE_DEG: float = 10.0
 SUCCESS_DISTANCE: float = 0.2
+MAX_DEPTH: float = 50.0  # m: the renderer's far plane and the depth sensor's upper bound
 
 # --- maps --------------------------------------------------------------------------------
 GLOBAL_MAP_RESOLUTION: float = 0.05

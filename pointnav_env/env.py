@@ -11,7 +11,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pointnav_env.conventions import SUCCESS_DISTANCE, TURN_ANGLE_DEG, wrap_angle
+from pointnav_env.conventions import (AGENT_HEIGHT, AGENT_RADIUS, CAMERA_HEIGHT, FORWARD_STEP,
+                                      HFOV_DEG, SUCCESS_DISTANCE, TURN_ANGLE_DEG, wrap_angle)
 from pointnav_env.actions import ACTION_NAMES, Action
 from pointnav_env.episode_source import EpisodeGenerator, EpisodeList
 from pointnav_env.episodes import EpisodeRules, PointNavEpisode, load_episodes
@@ -80,10 +81,10 @@ class IndoPointNavEnv(gym.Env):
     def __init__(self, split: str = "train", *, num_scenes: int | None = None,
                  scenes: Sequence[str] | None = None,
                  episodes: str | Path | Sequence[PointNavEpisode] | None = None,
-                 image_size: int | tuple[int, int] = 128, hfov_deg: float = 90.0,
-                 sensors: Sequence[str] = DEFAULT_SENSORS, agent_radius: float = 0.1,
-                 agent_height: float = 1.5, camera_height: float = 1.25,
-                 forward_step: float = 0.25, turn_angle_deg: float = TURN_ANGLE_DEG,
+                 image_size: int | tuple[int, int] = 128, hfov_deg: float = HFOV_DEG,
+                 sensors: Sequence[str] = DEFAULT_SENSORS, agent_radius: float = AGENT_RADIUS,
+                 agent_height: float = AGENT_HEIGHT, camera_height: float = CAMERA_HEIGHT,
+                 forward_step: float = FORWARD_STEP, turn_angle_deg: float = TURN_ANGLE_DEG,
                  success_distance: float = SUCCESS_DISTANCE, allow_sliding: bool = False,
                  episodes_per_scene: int = 10, balanced: bool = False,
                  episode_rules: EpisodeRules | None = None, catalog: str = "auto",

@@ -1,6 +1,6 @@
 """Measures: small classes with ``reset``, ``update`` and ``value``, reported in ``info``.
 
-Definitions (REFERENCE section 1):
+Definitions (Habitat's PointNav):
     success   STOP called while the geodesic distance to the goal is < success distance
     SPL       S * L / max(L, P): L the geodesic start-goal distance at reset, P the sum of
               the Euclidean lengths of the steps actually taken

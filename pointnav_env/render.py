@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from pointnav_env.conventions import CAMERA_HEIGHT, HFOV_DEG
+from pointnav_env.conventions import CAMERA_HEIGHT, HFOV_DEG, MAX_DEPTH
 from pointnav_env.scenes.lighting import baked_colors
 from pointnav_env.scenes.scene import Scene
 
@@ -224,7 +224,7 @@ class Renderer:
 
     def __init__(self, width: int = 128, height: int = 128, hfov_deg: float = HFOV_DEG,
                  camera_height: float = CAMERA_HEIGHT, znear: float = 0.02,
-                 zfar: float = 50.0, scene: Scene | None = None,
+                 zfar: float = MAX_DEPTH, scene: Scene | None = None,
                  antialias: bool = False) -> None:
         if width <= 0 or height <= 0:
             raise ValueError(f"image size must be positive, got {width} x {height}")

@@ -15,13 +15,12 @@ import numpy as np
 from gymnasium import spaces
 
 from pointnav_env import se2
-from pointnav_env.conventions import LOCAL_MAP_SIZE
+from pointnav_env.conventions import LOCAL_MAP_SIZE, MAX_DEPTH
 
 if TYPE_CHECKING:
     from pointnav_env.episodes import PointNavEpisode
     from pointnav_env.simulator import Simulator
 
-MAX_DEPTH = 50.0  # the renderer's far plane, m
 MAX_RANGE = 1000.0  # bound used for positions in observation spaces, m
 
 
@@ -100,7 +99,7 @@ class PoseSensor(Sensor):
 
 
 class LocalMapSensor(Sensor):
-    """The amodal ground-truth layout (REFERENCE section 2)."""
+    """The amodal ground-truth layout (thesis ch. 5)."""
 
     uuid = "local_map"
 

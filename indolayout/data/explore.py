@@ -1,4 +1,4 @@
-"""Coverage exploration of one house (REFERENCE section 7): the agent walks the whole
+"""Coverage exploration of one house (thesis ch. 5): the agent walks the whole
 navigable area with the env's own actions while the dataset records what it sees.
 
 Coverage

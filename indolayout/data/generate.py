@@ -1,4 +1,4 @@
-"""Generate the IndoScene-style layout dataset (REFERENCE section 7) in the format of
+"""Generate the IndoScene-style layout dataset (thesis ch. 5) in the format of
 :mod:`indolayout.data.format`.
 
 For every house of every requested split (:data:`indolayout.data.splits.DATASET_SPLITS`),

@@ -1,4 +1,4 @@
-"""Dataset splits by house, mirroring the thesis' scene sources (REFERENCE section 7).
+"""Dataset splits by house, mirroring the thesis' scene sources (thesis ch. 5).
 
 ============  ============  ==============================================================
 split         subsets       role

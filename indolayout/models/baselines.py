@@ -10,7 +10,7 @@
   given as input instead of the predicted one: the upper reference row (it uses depth).
 
 Outputs are logits (B, 2, 128, 128); :func:`two_channel_to_classes` turns their sigmoid
-into the 3 classes (REFERENCE section 3).
+into the 3 classes (thesis ch. 5).
 
 ``encoder`` picks the RGB encoder (``indolayout.models.encoders``: ResNet-18, the original,
 or the ImageNet-pretrained EfficientNet-Lite0); the 1x1 convolutions that take its features
