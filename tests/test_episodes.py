@@ -169,7 +169,9 @@ def test_ratio_rule_rejects_straight_episodes(walls_floor):
 def test_open_floor_keeps_straight_candidates_at_habitats_rate(monkeypatch):
     """Every pair on an open floor has ratio ~1: kept with probability ~20 * 0.02^2."""
     calls = {"tried": 0, "kept": 0}
-    real = E._try_goal
+    from pointnav_env import episode_sampling
+
+    real = episode_sampling._try_goal
 
     def counting(*args, **kwargs):
         out = real(*args, **kwargs)
@@ -177,7 +179,7 @@ def test_open_floor_keeps_straight_candidates_at_habitats_rate(monkeypatch):
         calls["kept"] += out is not None
         return out
 
-    monkeypatch.setattr(E, "_try_goal", counting)
+    monkeypatch.setattr(episode_sampling, "_try_goal", counting)
     open_floor = _floor(resolution=0.1)
     episodes = generate_episodes(open_floor, "open", np.random.default_rng(1), 15)
     assert len(episodes) == 15

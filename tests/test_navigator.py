@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 import torch
-import trimesh
 
 import pointnav_env  # noqa: F401  (registers the env)
 from agents.global_map import global_grid

@@ -299,8 +299,10 @@ def test_decimation_keeps_the_frame(catalog, monkeypatch):
     def halve(v, f, target_reduction):
         return v, f[::2]
 
-    monkeypatch.setattr(sh, "_decimator", lambda: halve)
-    monkeypatch.setattr(sh, "MAX_FACES", 100)
+    from pointnav_env.scenes.sweethome import processing
+
+    monkeypatch.setattr(processing, "_decimator", lambda: halve)
+    monkeypatch.setattr(processing, "MAX_FACES", 100)
     entry = catalog.get(SMALL)
     v, f, c = sh.process_model(entry)
     full = sh._clean(*sh._read_obj(sh.zipfile.ZipFile(entry.zip_path),
