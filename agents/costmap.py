@@ -15,7 +15,7 @@ Distances come from OpenCV's exact Euclidean distance transform.
 
 :func:`astar_cost` is A* on such a costmap: 8-connected, a step from cell ``u`` to ``v`` costs
 its length (1 or sqrt(2) cells) times ``(cost[u] + cost[v]) / 2``, the same corner rule as
-:func:`agents.planner.astar`, the octile heuristic (admissible because costs are >= 1), so
+:func:`agents.astar.astar`, the octile heuristic (admissible because costs are >= 1), so
 paths are optimal for the costmap. Compiled with numba (cached).
 """
 
@@ -27,7 +27,7 @@ import cv2
 import numba
 import numpy as np
 
-from agents.planner import _check_cell, _grow, _heap_pop, _heap_push, _trace, goal_square
+from agents.astar import _check_cell, _grow, _heap_pop, _heap_push, _trace, goal_square
 
 _SQRT2 = math.sqrt(2.0)
 

@@ -286,15 +286,26 @@ def register(global_map: np.ndarray, local_channels: np.ndarray, pose: Pose,
 
 # --- queries --------------------------------------------------------------------------------
 
+def obstacle_mask(channels: np.ndarray, threshold: float = 0.6) -> np.ndarray:
+    """The one obstacle rule (OccAnt): (2, H, W) map channels (any window) -> bool (H, W),
+    P(occ | explored) > threshold and P(explored) > threshold."""
+    return (channels[0] > threshold) & (channels[1] > threshold)
+
+
+def explored_cells(channels: np.ndarray, threshold: float = 0.6) -> np.ndarray:
+    """(2, H, W) map channels (any window) -> bool (H, W): P(explored) > threshold."""
+    return channels[1] > threshold
+
+
 def planning_obstacles(global_map: np.ndarray, cfg: GlobalMapConfig | None = None,
                        threshold: float = 0.6) -> np.ndarray:
-    """Bool (size, size) obstacles for planning: P(occ | exp) > threshold and
-    P(exp) > threshold. ``cfg`` only validates the map's shape."""
+    """Bool (size, size) :func:`obstacle_mask` of a whole global map. ``cfg`` only
+    validates the map's shape."""
     _check_global(global_map, cfg)
-    return (global_map[0] > threshold) & (global_map[1] > threshold)
+    return obstacle_mask(global_map, threshold)
 
 
 def explored_mask(global_map: np.ndarray, threshold: float = 0.6) -> np.ndarray:
-    """Bool (size, size): P(explored) > threshold."""
+    """Bool (size, size) :func:`explored_cells` of a whole global map."""
     _check_global(global_map, None)
-    return global_map[1] > threshold
+    return explored_cells(global_map, threshold)

@@ -40,7 +40,7 @@ from agents.global_map import GlobalMapConfig, global_grid, probs_to_channels, r
 from agents.local_policy import (MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, HeuristicLocalPolicy,
                                  LocalPolicy, heading_error)
 from agents.mappers import Mapper
-from agents.planning import PlanConfig, Planner
+from agents.planner import PlanConfig, Planner
 from agents.pose_correction import PoseCorrectionConfig, compose_increment, match_pose
 from pointnav_env import se2
 from pointnav_env.conventions import FORWARD_STEP, TURN_ANGLE_DEG

@@ -1,242 +1,258 @@
-"""Planning on the global map: the planning map (OccAnt's rules) and an optimal 8-connected A*.
+"""The navigator's use of the planner: plan on a window of the global map, turn a path into
+a local goal, detect a blocked local goal, and pick a recovery goal when planning fails.
 
-Grids are bool ``(H, W)`` images on the global map's :class:`~pointnav_env.conventions.GridSpec`
-(row toward -Y, column toward +X); cells are ``(row, col)`` integer pairs.
+Plans are cheapest paths on the clearance costmap (:mod:`agents.costmap`): cells within
+``block_cells`` of an obstacle or collision cell are blocked, costs rise toward obstacles up
+to ``radius_cells``, so paths centre themselves in tight gaps and keep clear in the open.
 
-Movement model of :func:`astar`
-    8-connected; a cardinal step costs 1 cell, a diagonal step sqrt(2) cells. A diagonal step
-    is refused when *both* orthogonal cells it passes between are blocked (no squeezing through
-    a diagonal gap between two obstacles); with one of them free it is allowed. Cells outside
-    the grid are blocked. The heuristic is the octile distance (admissible and consistent), so
-    paths are shortest. Path costs are kept exactly as integer counts ``(cardinal steps,
-    diagonal steps)``; ties in f are broken toward the node nearer the goal, which keeps
-    open-grid searches close to the path itself.
-
-Implementation
-    A* compiled with numba (``cache=True``: the first call in a fresh checkout compiles for a
-    few seconds, later processes load the cached machine code in well under a second). The
-    open list is a 4-ary heap of int64 keys (f in fixed point, exact for grids up to millions
-    of cells, with h in the low bits as the tie-break); a neighbour whose f equals the f being
-    expanded is a minimum of the open list and is expanded straight from a stack.
-    Libraries considered: ``pyastar2d`` (C++) charges a diagonal step the same as a cardinal
-    one (Chebyshev metric: its paths are up to ~30 % longer than the shortest) and has no
-    corner rule; ``tcod.path`` takes integer edge costs only (sqrt(2) approximated);
-    ``skimage.graph.MCP_Geometric`` is Dijkstra without a heuristic or a corner rule.
-    ``python -m experiments.bench_planner`` times this A* against pyastar2d.
+A* runs on the window spanned by the agent, the goal and every explored cell, grown by
+``margin`` metres (clipped to the map), not on the whole 961 x 961 map: unknown cells count
+as free, so a path leaving that window through unknown space would only be longer, and the
+search stays small.
 """
 
 from __future__ import annotations
 
-import math
+from dataclasses import dataclass
+from typing import Any
 
-import numba
 import numpy as np
 
-from pointnav_env.conventions import GLOBAL_MAP_RESOLUTION
-
-Cell = tuple[int, int]
-
-GOAL_FREE_SIDE: float = 0.25
-"""Side (m) of the square around the goal that the planning map forces free."""
-GOAL_FREE_RADIUS_CELLS: int = round((GOAL_FREE_SIDE / GLOBAL_MAP_RESOLUTION - 1) / 2)
-"""Half-size in cells of that square at the global resolution: 2 (a 5 x 5 = 0.25 m square)."""
-
-_SQRT2 = math.sqrt(2.0)
+from agents.costmap import astar_cost, clearance_costmap
+from agents.global_map import explored_cells, obstacle_mask
+from agents.astar import GOAL_FREE_RADIUS_CELLS
+from pointnav_env.conventions import GridSpec
 
 
-# --- goal square ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PlanConfig:
+    """Planning-map and A* rules. Chosen on ``train`` houses (README, "The agent")."""
 
-def goal_square(shape: tuple[int, int], goal_cell: Cell, half_size: int) -> tuple[slice, slice]:
-    """Index of the ``(2 * half_size + 1)``-cell square around ``goal_cell``, clipped to
-    ``shape`` (empty slices when the goal lies outside)."""
-    r, c = int(goal_cell[0]), int(goal_cell[1])
-    h = max(int(half_size), 0)
-    rows = slice(min(max(r - h, 0), shape[0]), max(min(r + h + 1, shape[0]), 0))
-    cols = slice(min(max(c - h, 0), shape[1]), max(min(c + h + 1, shape[1]), 0))
-    return rows, cols
-
-
-# --- A* -------------------------------------------------------------------------------------
-
-@numba.njit(cache=True, inline="always")
-def _heap_push(hk: np.ndarray, hn: np.ndarray, size: int, key: int, node: int) -> int:
-    """Insert ``(key, node)`` into the 4-ary min-heap of ``size`` items (the arrays must have
-    room); returns the new size."""
-    i = size
-    while i > 0:
-        p = (i - 1) >> 2
-        if key >= hk[p]:
-            break
-        hk[i], hn[i] = hk[p], hn[p]
-        i = p
-    hk[i], hn[i] = key, node
-    return size + 1
-
-
-@numba.njit(cache=True, inline="always")
-def _heap_pop(hk: np.ndarray, hn: np.ndarray, size: int) -> tuple[int, int]:
-    """Remove the smallest item of the 4-ary heap; returns (its node, new size)."""
-    top = hn[0]
-    size -= 1
-    key, node = hk[size], hn[size]
-    i = 0
-    while 4 * i + 1 < size:
-        best = 4 * i + 1
-        best_key = hk[best]
-        for j in range(best + 1, min(best + 4, size)):
-            if hk[j] < best_key:
-                best, best_key = j, hk[j]
-        if best_key >= key:
-            break
-        hk[i], hn[i] = best_key, hn[best]
-        i = best
-    hk[i], hn[i] = key, node
-    return top, size
+    obstacle_threshold: float = 0.6   # obstacle = P(occ|exp) > t and P(exp) > t
+    # clearance costmap (agents.costmap), cells of 0.05 m: blocked within 2 cells (0.1 m, the
+    # body radius), costlier up to 4.5 cells (0.225 m), at most 1 + weight per cell right at
+    # the blocked margin; when that finds no path (a pocket the agent walked into, a gap the
+    # max-pooled map narrowed), once more blocked within ``last_resort_block_cells`` only
+    block_cells: float = 2.0
+    last_resort_block_cells: float = 1.0
+    # unknown cells (P(explored) <= obstacle_threshold) cost this much more than free ones:
+    # unknown still counts as free (OccAnt), but of two ways the one through mapped space wins
+    unknown_extra_cost: float = 1.0
+    radius_cells: float = 4.5
+    clearance_weight: float = 4.0
+    margin: float = 3.0               # m around the agent-goal box
+    # local goal: the farthest path point up to ``local_goal_max`` m away that the agent sees
+    # in a straight line over cells of cost <= ``sight_max_cost`` (3 cells, 0.15 m, from
+    # obstacles), at least the navigator's local_goal_distance along the path;
+    # 0 = always local_goal_distance along the path (OccAnt's rule)
+    local_goal_max: float = 1.0
+    sight_max_cost: float = 2.0
+    body_cells: float = 2.0           # the body radius in cells: "blocked" for local policies
+    recovery_radius: float = 0.5      # m, recovery goals lie within this of the agent ...
+    recovery_min_distance: float = 0.2  # m, ... and at least this far (not under its nose)
+    recovery_candidates: int = 10
 
 
-@numba.njit(cache=True)
-def _grow(a: np.ndarray) -> np.ndarray:
-    """A copy of ``a`` with twice the length (the tail uninitialised)."""
-    out = np.empty(2 * a.shape[0], dtype=a.dtype)
-    out[:a.shape[0]] = a
-    return out
+def _segment_clear(trav: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether every cell the straight segment between cells ``a`` and ``b`` (row, col)
+    passes is traversable (sampled every 1/4 cell; cells outside ``trav`` count as blocked),
+    except the cells next to ``a`` (the agent may stand inside a dilated margin)."""
+    n = int(np.ceil(4 * np.abs(np.asarray(b) - np.asarray(a)).max())) + 1
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    rc = np.rint(np.asarray(a, float) + t * (np.asarray(b, float) - np.asarray(a, float))).astype(int)
+    rc = rc[np.abs(rc - np.asarray(a)).max(axis=1) > 1]
+    inside = ((rc >= 0) & (rc < np.array(trav.shape))).all(axis=1)
+    return bool(inside.all() and trav[rc[:, 0], rc[:, 1]].all())
 
 
-@numba.njit(cache=True, inline="always")
-def _octile(r: int, c: int, gr: int, gc: int) -> tuple[int, int]:
-    """Octile distance as (cardinal steps, diagonal steps)."""
-    dr, dc = abs(r - gr), abs(c - gc)
-    return abs(dr - dc), min(dr, dc)
+class Planner:
+    """Plans for a :class:`agents.navigator.NavigatorState` on ``grid``."""
 
+    def __init__(self, grid: GridSpec, config: PlanConfig | None = None) -> None:
+        self.grid, self.config = grid, config or PlanConfig()
+        # (traversable window, its (row, col) offset) of the last successful plan
+        self.last_traversable: tuple[np.ndarray, np.ndarray] | None = None
+        # (mapper obstacle cells, collision cells) in the window of the last plan
+        self.last_cells: tuple[int, int] = (0, 0)
 
-@numba.njit(cache=True)
-def _trace(parent: np.ndarray, start: int, goal: int, width: int) -> np.ndarray:
-    """(N, 2) int64 cells of the unpadded grid from ``start`` to ``goal`` following
-    ``parent`` links back (indices are flat in the grid padded by one cell, ``width``
-    columns wide)."""
-    n, v = 1, goal
-    while v != start:
-        v = parent[v]
-        n += 1
-    path = np.empty((n, 2), dtype=np.int64)
-    v = goal
-    for k in range(n - 1, -1, -1):
-        path[k, 0], path[k, 1] = v // width - 1, v % width - 1
-        v = parent[v]
-    return path
+    def cell(self, xy: np.ndarray) -> np.ndarray:
+        """The grid cell of a start-frame point, clipped into the grid."""
+        rc = self.grid.world_to_cell(np.asarray(xy, float))
+        return np.clip(rc, 0, np.array(self.grid.shape) - 1)
 
+    def _window(self, a: np.ndarray, b: np.ndarray) -> tuple[int, int, int, int]:
+        m = int(np.ceil(self.config.margin / self.grid.resolution))
+        lo, hi = np.minimum(a, b) - m, np.maximum(a, b) + m + 1
+        lo = np.maximum(lo, 0)
+        hi = np.minimum(hi, np.array(self.grid.shape))
+        return int(lo[0]), int(hi[0]), int(lo[1]), int(hi[1])
 
-def _key_scales(n_cells: int, max_side: int) -> tuple[float, float, int]:
-    """``(f_scale, h_scale, h_bits)`` of the int64 heap key
-    ``round(f * f_scale) << h_bits | floor(h * h_scale)`` (62 bits): h (< 1.5 * max_side), a
-    tie-break only, to 1/32 cell (coarser, down to none, on very large grids); f
-    (< 1.5 * (n_cells + max_side)) gets the other bits. Distinct costs ``a + b sqrt(2)`` with
-    ``|b| <= n_cells`` differ by more than ``1 / (3 n_cells)`` (as ``|a^2 - 2 b^2| >= 1``),
-    which the f resolution is kept below, so the order of costs is exact."""
-    f_bits = math.ceil(math.log2(1.5 * (n_cells + max_side) + 1))
-    for h_scale in (32.0, 8.0, 1.0, 0.0):
-        h_bits = math.ceil(math.log2(1.5 * max_side * h_scale + 1))
-        frac_bits = 62 - h_bits - f_bits
-        if 2.0 ** frac_bits >= 3.0 * n_cells:
-            return 2.0 ** frac_bits, h_scale, h_bits
-    raise ValueError(f"grid of {n_cells} cells is too large for exact A* keys")
+    def costmap(self, state: Any, window: tuple[int, int, int, int],
+                goal_cell: np.ndarray | None, block_cells: float | None = None,
+                use_map: bool = True) -> np.ndarray:
+        """The clearance costmap (float32, ``inf`` = blocked) on a window (r0, r1, c0, c1):
+        mapped obstacles (OccAnt, ECCV 2020: P(occ) > t and P(exp) > t; unknown is free)
+        and collision cells push costs up, visited cells cost 1, the goal square is free.
+        ``use_map=False`` leaves the mapper's obstacles out (collision marks only)."""
+        r0, r1, c0, c1 = window
+        cfg = self.config
+        obstacles = obstacle_mask(state.global_map[:, r0:r1, c0:c1], cfg.obstacle_threshold)
+        if not use_map:
+            obstacles = np.zeros_like(obstacles)
+        goal = None if goal_cell is None else (int(goal_cell[0] - r0), int(goal_cell[1] - c0))
+        unknown = ~explored_cells(state.global_map[:, r0:r1, c0:c1], cfg.obstacle_threshold)
+        return clearance_costmap(obstacles, state.visited[r0:r1, c0:c1],
+                                 state.collisions[r0:r1, c0:c1], goal, GOAL_FREE_RADIUS_CELLS,
+                                 cfg.block_cells if block_cells is None else block_cells,
+                                 cfg.radius_cells, cfg.clearance_weight, unknown,
+                                 cfg.unknown_extra_cost)
 
+    def traversable(self, state: Any, window: tuple[int, int, int, int],
+                    goal_cell: np.ndarray | None, block_cells: float | None = None) -> np.ndarray:
+        """Bool: where the costmap is finite (blocked within ``block_cells``)."""
+        return np.isfinite(self.costmap(state, window, goal_cell, block_cells))
 
-@numba.njit(cache=True)
-def _astar_kernel(trav: np.ndarray, start: int, goal: int, f_scale: float, h_scale: float,
-                  h_bits: int) -> np.ndarray:
-    """A* on a uint8 grid padded with a blocked one-cell border, ``trav`` (H + 2, W + 2);
-    ``start`` / ``goal`` are flat padded indices. A node whose f equals the f being expanded
-    is a minimum of the open list, so it goes on a stack and is expanded at once, skipping the
-    heap. Returns the (N, 2) path in unpadded cells, or (0, 2) when the goal is unreachable."""
-    width, flat = trav.shape[1], trav.ravel()
-    dr8 = np.array([-1, 1, 0, 0, -1, -1, 1, 1])  # N, S, W, E, NW, NE, SW, SE
-    dc8 = np.array([0, 0, -1, 1, -1, 1, -1, 1])
-    off = dr8 * width + dc8
-    state = np.zeros(flat.shape[0], dtype=np.uint8)  # 0 new, 1 open, 2 closed
-    g = np.empty((flat.shape[0], 2), dtype=np.int32)  # best (cardinal, diagonal) steps
-    parent = np.empty(flat.shape[0], dtype=np.int32)
-    hk, hn = np.empty(4096, dtype=np.int64), np.empty(4096, dtype=np.int32)
-    stack, sp, f_cur = np.empty(256, dtype=np.int32), 0, -1
-    gr, gc = goal // width, goal % width
-    g[start, 0], g[start, 1], state[start], parent[start] = 0, 0, 1, start
-    size = _heap_push(hk, hn, 0, 0, start)
-    while size > 0 or sp > 0:
-        if sp > 0:
-            sp -= 1
-            cur = stack[sp]
-        else:
-            f_cur = hk[0] >> h_bits
-            cur, size = _heap_pop(hk, hn, size)
-        if state[cur] == 2:
-            continue  # a stale duplicate
-        if cur == goal:
-            return _trace(parent, start, goal, width)
-        state[cur] = 2
-        r, c, ca, cb = cur // width, cur % width, g[cur, 0], g[cur, 1]
-        for k in range(8):
-            nxt = cur + off[k]
-            if flat[nxt] == 0 or state[nxt] == 2:
-                continue
-            diag = k >= 4
-            if diag and flat[cur + dr8[k] * width] == 0 and flat[cur + dc8[k]] == 0:
-                continue  # squeezing between two blocked orthogonal cells
-            na, nb = ca + (0 if diag else 1), cb + (1 if diag else 0)
-            if state[nxt] == 1 and na + nb * _SQRT2 >= g[nxt, 0] + g[nxt, 1] * _SQRT2:
-                continue
-            g[nxt, 0], g[nxt, 1], state[nxt], parent[nxt] = na, nb, 1, cur
-            ha, hb = _octile(r + dr8[k], c + dc8[k], gr, gc)
-            if size == hk.shape[0]:  # (checked before the stack: measurably faster code)
-                hk, hn = _grow(hk), _grow(hn)
-            fq = np.int64(((na + ha) + (nb + hb) * _SQRT2) * f_scale + 0.5)
-            if fq == f_cur:
-                if sp == stack.shape[0]:
-                    stack = _grow(stack)
-                stack[sp], sp = nxt, sp + 1
-                continue
-            key = (fq << h_bits) | np.int64((ha + hb * _SQRT2) * h_scale)
-            size = _heap_push(hk, hn, size, key, nxt)
-    return np.empty((0, 2), dtype=np.int64)
+    def plan(self, state: Any, xy: np.ndarray, goal_xy: np.ndarray, use_map: bool = True
+             ) -> np.ndarray | None:
+        """Cheapest path (K, 2) of global cells from the agent to the goal on the costmap,
+        or None. ``use_map=False`` plans on the collision marks alone (to measure what the
+        mapper changes)."""
+        start, goal = self.cell(xy), self.cell(goal_xy)
+        lo, hi = np.minimum(start, goal), np.maximum(start, goal)
+        rows = np.flatnonzero(state.global_map[1].any(axis=1))
+        if len(rows):
+            cols = np.flatnonzero(state.global_map[1][rows[0]:rows[-1] + 1].any(axis=0))
+            lo = np.minimum(lo, [rows[0], cols[0]])
+            hi = np.maximum(hi, [rows[-1], cols[-1]])
+        window = self._window(lo, hi)
+        off = np.array([window[0], window[2]])
+        s, g = tuple(int(v) for v in start - off), tuple(int(v) for v in goal - off)
+        cost = self.costmap(state, window, goal, use_map=use_map)
+        path = astar_cost(cost, s, g)
+        if path is None and self.config.last_resort_block_cells < self.config.block_cells:
+            cost = self.costmap(state, window, goal, self.config.last_resort_block_cells, use_map)
+            path = astar_cost(cost, s, g)
+        if not use_map:
+            return None if path is None else path + off
+        self.last_cells = (int(obstacle_mask(state.global_map[:, window[0]:window[1],
+                                                             window[2]:window[3]],
+                                             self.config.obstacle_threshold).sum()),
+                           int(state.collisions[window[0]:window[1], window[2]:window[3]].sum()))
+        self.last_traversable = None if path is None else (cost <= self.config.sight_max_cost, off)
+        return None if path is None else path + off
 
+    def local_goal(self, path: np.ndarray, xy: np.ndarray, distance: float,
+                   goal_xy: np.ndarray, line_of_sight: bool = True) -> np.ndarray:
+        """The local goal on ``path`` (K, 2 global cells): the first path point at least
+        ``distance`` m from the agent (the goal itself when the path ends sooner), or, with
+        ``local_goal_max`` > 0, the farthest point up to that distance whose straight segment
+        from the agent crosses only traversable cells of the last plan's map
+        (``line_of_sight=False``: always the first rule)."""
+        pts = self.grid.cell_to_world(path)
+        d = np.hypot(*(pts - np.asarray(xy)).T)
+        far = np.nonzero(d >= distance)[0]
+        if len(far) == 0:
+            return np.asarray(goal_xy, float)
+        k = int(far[0])
+        if line_of_sight and self.config.local_goal_max > 0 and self.last_traversable is not None:
+            trav, off = self.last_traversable
+            start = self.cell(xy) - off
+            for j in range(k + 1, len(path)):
+                if d[j] > self.config.local_goal_max:
+                    break
+                if not _segment_clear(trav, start, path[j] - off):
+                    break
+                k = j
+            if k == len(path) - 1:
+                return np.asarray(goal_xy, float)
+        return pts[k]
 
-def _check_cell(name: str, cell: Cell, shape: tuple[int, int]) -> tuple[int, int]:
-    """``cell`` as two ints inside ``shape``; a clear error otherwise."""
-    r, c = int(cell[0]), int(cell[1])
-    if not (0 <= r < shape[0] and 0 <= c < shape[1]):
-        raise ValueError(f"{name} cell {tuple(cell)} lies outside the {shape} grid")
-    return r, c
+    def is_blocked(self, state: Any, xy: np.ndarray) -> bool:
+        """Whether the cell of ``xy`` is no longer traversable: a collision cell, or within
+        ``block_cells`` of an obstacle, and not visited."""
+        here = self.cell(xy)
+        k = int(np.ceil(self.config.block_cells)) + 1
+        lo = np.maximum(here - k, 0)
+        hi = np.minimum(here + k + 1, np.array(self.grid.shape))
+        window = (int(lo[0]), int(hi[0]), int(lo[1]), int(hi[1]))
+        trav = self.traversable(state, window, None)
+        return not bool(trav[here[0] - lo[0], here[1] - lo[1]])
 
+    def segment_blocked(self, state: Any, xy: np.ndarray, target: np.ndarray) -> bool:
+        """Whether the straight way from ``xy`` to ``target`` (start frame, m) now crosses a
+        blocked cell (checked every step: the map grows as the agent turns, and a local goal
+        chosen in sight may no longer be)."""
+        a, b = self.cell(xy), self.cell(target)
+        k = int(np.ceil(self.config.block_cells)) + 1
+        lo = np.maximum(np.minimum(a, b) - k, 0)
+        hi = np.minimum(np.maximum(a, b) + k + 1, np.array(self.grid.shape))
+        window = (int(lo[0]), int(hi[0]), int(lo[1]), int(hi[1]))
+        trav = self.traversable(state, window, None)
+        return not _segment_clear(trav, a - lo, b - lo)
 
-def astar(traversable: np.ndarray, start: Cell, goal: Cell) -> np.ndarray | None:
-    """Shortest 8-connected path on a grid (see the module docstring for the movement model).
+    def path_blocked(self, state: Any, path: np.ndarray, xy: np.ndarray, radius_cells: int = 8
+                     ) -> bool:
+        """Whether a path (K, 2) of global cells crosses a cell that is now blocked within
+        ``radius_cells`` of the agent's cell."""
+        here = self.cell(xy)
+        near = path[np.abs(path - here).max(axis=1) <= radius_cells]
+        if len(near) == 0:
+            return False
+        k = int(np.ceil(self.config.block_cells)) + 1
+        lo = np.maximum(near.min(axis=0) - k, 0)
+        hi = np.minimum(near.max(axis=0) + k + 1, np.array(self.grid.shape))
+        window = (int(lo[0]), int(hi[0]), int(lo[1]), int(hi[1]))
+        trav = self.traversable(state, window, None)
+        # the agent's own cell may sit inside a fresh patch's dilation: only cells ahead count
+        ahead = near[np.abs(near - here).max(axis=1) >= 1]
+        return bool((~trav[ahead[:, 0] - lo[0], ahead[:, 1] - lo[1]]).any()) if len(ahead) else False
 
-    Args:
-        traversable: bool (H, W), True where the agent may go.
-        start, goal: ``(row, col)`` cells inside the grid.
+    def recovery_goal(self, state: Any, xy: np.ndarray, goal_xy: np.ndarray,
+                      rng: np.random.Generator, away_from: float | None = None
+                      ) -> tuple[np.ndarray, np.ndarray] | None:
+        """(local goal, path) to a free explored cell ``recovery_min_distance`` to
+        ``recovery_radius`` m from the agent, at random among the ``recovery_candidates``
+        closest to the goal, that the planning map lets it reach; None when there is none.
 
-    Returns:
-        int64 (N, 2) ``(row, col)`` cells from ``start`` to ``goal`` inclusive (N = 1 when they
-        coincide), or None when the goal is blocked or unreachable. A blocked ``start`` is
-        allowed: the agent may step out of it (e.g. when a collision patch covers its cell).
-    """
-    trav = np.asarray(traversable)
-    if trav.ndim != 2:
-        raise ValueError(f"traversable must be a 2-D bool grid, got shape {trav.shape}")
-    if trav.size >= 2**31:
-        raise ValueError(f"grid {trav.shape} is too large for int32 cell indices")
-    s = _check_cell("start", start, trav.shape)
-    g = _check_cell("goal", goal, trav.shape)
-    if not trav[g]:
+        ``away_from`` (rad, start frame): keep only cells whose bearing from the agent is more
+        than 90 deg from it (the escape from a collision backs away from the collided heading).
+        """
+        cfg = self.config
+        here = self.cell(xy)
+        window = self._window(here, here)
+        r0, _, c0, _ = window
+        cost = self.costmap(state, window, None)
+        g = state.global_map[:, window[0]:window[1], window[2]:window[3]]
+        ok = np.isfinite(cost) & (g[1] > cfg.obstacle_threshold)
+        cells = np.argwhere(ok) + np.array([r0, c0])
+        pts = self.grid.cell_to_world(cells)
+        d = pts - np.asarray(xy, float)
+        near = np.hypot(*d.T)
+        keep = (near <= cfg.recovery_radius) & (near >= cfg.recovery_min_distance)
+        if away_from is not None:
+            keep &= np.cos(np.arctan2(d[:, 1], d[:, 0]) - away_from) < 0.0
+        cells, pts = cells[keep], pts[keep]
+        order = np.argsort(np.hypot(*(pts - np.asarray(goal_xy)).T))[:cfg.recovery_candidates]
+        off = np.array([r0, c0])
+        start = tuple(int(v) for v in here - off)
+        for k in rng.permutation(order):
+            path = astar_cost(cost, start, tuple(int(v) for v in cells[k] - off))
+            if path is not None:
+                return pts[k], path + off
         return None
-    padded = np.zeros((trav.shape[0] + 2, trav.shape[1] + 2), dtype=np.uint8)
-    padded[1:-1, 1:-1] = trav
-    width = padded.shape[1]
-    path = _astar_kernel(padded, (s[0] + 1) * width + s[1] + 1, (g[0] + 1) * width + g[1] + 1,
-                         *_key_scales(padded.size, max(padded.shape)))
-    return path if len(path) else None
 
-
-def path_length(path: np.ndarray) -> float:
-    """Length of an (N, 2) cell path in cells (sum of the step lengths)."""
-    steps = np.diff(np.asarray(path, dtype=np.float64), axis=0)
-    return float(np.hypot(steps[:, 0], steps[:, 1]).sum())
+    def blocked_around(self, state: Any, xy: np.ndarray, half: int
+                       ) -> tuple[np.ndarray, GridSpec]:
+        """(blocked bool (2 half + 1, 2 half + 1), its GridSpec): cells within the body radius
+        (``body_cells``) of an obstacle or collision cell, as the waypoint env's
+        non-navigable cells that local policies are trained on, in a window centred on the
+        agent's cell."""
+        here = self.cell(xy)
+        lo = np.maximum(here - half, 0)
+        hi = np.minimum(here + half + 1, np.array(self.grid.shape))
+        window = (int(lo[0]), int(hi[0]), int(lo[1]), int(hi[1]))
+        trav = self.traversable(state, window, None, self.config.body_cells)
+        res = self.grid.resolution
+        sub = GridSpec(x_min=self.grid.x_min + lo[1] * res, y_max=self.grid.y_max - lo[0] * res,
+                       resolution=res, shape=trav.shape)
+        return ~trav, sub

@@ -1,4 +1,4 @@
-"""Benchmark of :func:`agents.planner.astar` against the C++ A* of ``pyastar2d``.
+"""Benchmark of :func:`agents.astar.astar` against the C++ A* of ``pyastar2d``.
 
 ``python -m experiments.bench_planner [--queries 20] [--repeats 3] [--out results/bench_planner.json]``
 
@@ -27,7 +27,7 @@ from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from agents.planner import astar, path_length
+from agents.astar import astar, path_length
 from pointnav_env.provenance import provenance, write_json
 
 try:

@@ -35,8 +35,8 @@ import numpy as np
 
 from agents.mappers import MAPPERS
 from agents.navigator import Navigator, navigator_config
-from agents.planner import path_length
-from agents.planning import obstacle_mask
+from agents.astar import path_length
+from agents.global_map import obstacle_mask
 from experiments.pointnav_runner import build_agent, RunSpec, sensors_for
 from pointnav_env.episodes import PointNavEpisode, load_episodes
 from pointnav_env.provenance import write_json

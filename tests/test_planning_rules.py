@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from agents.global_map import GlobalMapConfig, global_grid
-from agents.planning import PlanConfig, Planner
+from agents.planner import PlanConfig, Planner
 
 GRID = global_grid(GlobalMapConfig())
 N = GRID.shape[0]

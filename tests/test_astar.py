@@ -10,7 +10,7 @@ from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from agents.planner import GOAL_FREE_RADIUS_CELLS, astar, goal_square, path_length
+from agents.astar import GOAL_FREE_RADIUS_CELLS, astar, goal_square, path_length
 
 SQRT2 = math.sqrt(2.0)
 
