@@ -28,7 +28,12 @@ def runs(toy_layout_root, tmp_path_factory) -> Path:
     return out
 
 
-def test_runs_write_logs_checkpoints_and_summary(runs):
+def test_runs_write_logs_checkpoints_and_summary(runs, toy_layout_root):
+    from indolayout.data.dataset import IndoSceneDataset
+    from indolayout.evaluate import evaluate_model
+    from indolayout.objectives import target_key
+    from indolayout.precision import resolve_precision
+
     for name in ("indolayout", "ans", "occant", "occant_rgbd"):
         d = runs / name
         for f in ("last.pt", "best.pt", "config.json", "summary.json", "log_train.csv",
@@ -44,6 +49,15 @@ def test_runs_write_logs_checkpoints_and_summary(runs):
         model, blob = load_checkpoint(d / "best.pt", expect=name)
         assert blob["meta"]["train_config"]["model"] == name
         assert len(blob["meta"]["dataset_hash"]) == 16
+        # best.pt is the model of the best logged validation: re-scoring it from the file
+        # on the same val samples gives the logged number
+        cfg = _cfg(toy_layout_root, model=name)
+        best = max(val, key=lambda r: float(r["iou_mean"]))
+        again = evaluate_model(name, model, IndoSceneDataset(toy_layout_root, cfg.val_split),
+                               target=target_key(name), max_samples=cfg.val_samples,
+                               bf16=resolve_precision(cfg.precision, "cpu") == "bf16")
+        assert again["metrics"]["iou_mean"] == pytest.approx(float(best["iou_mean"]), abs=2e-3)
+        assert int(best["step"]) == blob["meta"]["state"]["best_step"]
 
 
 def test_interrupted_run_resumes_exactly(toy_layout_root, tmp_path):
