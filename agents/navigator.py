@@ -41,11 +41,15 @@ from agents.local_policy import (MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, HeuristicL
                                  LocalPolicy, heading_error)
 from agents.mappers import Mapper
 from agents.planner import PlanConfig, Planner
+from agents.depth_odometry import DepthOdometry, DepthOdometryConfig
 from agents.pose_correction import PoseCorrectionConfig, compose_increment, match_pose
 from pointnav_env import se2
 from pointnav_env.conventions import FORWARD_STEP, TURN_ANGLE_DEG
 from pointnav_env.measures import STOP
 
+
+
+POSE_ESTIMATORS = ("none", "scan", "depth")
 
 
 @dataclass(frozen=True)
@@ -82,10 +86,27 @@ class NavigatorConfig:
     agent_radius: float = 0.1                # m, the collision patch's offset ahead
     map: GlobalMapConfig = field(default_factory=GlobalMapConfig)
     plan: PlanConfig = field(default_factory=PlanConfig)
-    # correct the odometry each step by matching the local map against the global map
-    # (agents.pose_correction; off by default, for the noisy setting)
+    # the pose the navigator believes, for the noisy setting: "none" (the pose sensor's
+    # odometry), "scan" (each local map matched against the global map,
+    # agents.pose_correction) or "depth" (depth odometry fused with the odometry,
+    # agents.depth_odometry; needs the depth sensor). pose_correction=True is the old
+    # spelling of "scan".
+    pose_estimator: str = "none"
     pose_correction: bool = False
     pose_search: PoseCorrectionConfig = field(default_factory=PoseCorrectionConfig)
+    depth_odometry: DepthOdometryConfig = field(default_factory=DepthOdometryConfig)
+    odometry_noise: float = 1.0              # the odometry noise the depth prior assumes
+
+    def __post_init__(self) -> None:
+        if self.pose_estimator not in POSE_ESTIMATORS:
+            raise ValueError(f"unknown pose_estimator {self.pose_estimator!r}; valid: "
+                             f"{', '.join(POSE_ESTIMATORS)}")
+
+    @property
+    def pose_source(self) -> str:
+        """The estimator in use ("scan" also when ``pose_correction`` is set)."""
+        return "scan" if self.pose_correction and self.pose_estimator == "none" \
+            else self.pose_estimator
 
 
 @dataclass
@@ -143,13 +164,15 @@ class Navigator:
                                     np.zeros((n, n), bool))
         self.rng = np.random.default_rng([self.seed, self.episodes])
         self.episodes += 1
+        self.odometry = (DepthOdometry(self.config.depth_odometry, self.config.odometry_noise)
+                         if self.config.pose_source == "depth" else None)
 
     # --- one step ---------------------------------------------------------------------
     def act(self, observation: dict[str, np.ndarray]) -> int:
         st = self.state
         sensed = np.asarray(observation["pose"], np.float64)
         local = self.mapper.predict(observation)
-        pose = self._estimate_pose(sensed, local)
+        pose = self._estimate_pose(sensed, local, observation)
         self._check_collision(pose, sensed)
         st.pose, st.sensed_pose = pose, sensed
         if st.goal_xy is None:  # the point goal is read once; then odometry tracks it
@@ -180,11 +203,19 @@ class Navigator:
         return {"state": self.state, "grid": self.grid, "planner": self.planner}
 
     # --- map ----------------------------------------------------------------------------
-    def _estimate_pose(self, sensed: np.ndarray, local: np.ndarray) -> np.ndarray:
-        """The sensor's pose, or with ``pose_correction`` the corrected pose advanced by the
-        sensor's increment and matched against the map built so far."""
+    def _estimate_pose(self, sensed: np.ndarray, local: np.ndarray,
+                       observation: dict[str, np.ndarray]) -> np.ndarray:
+        """The pose sensor's reading (``pose_estimator="none"``); the depth odometry's
+        estimate (``"depth"``); or (``"scan"``) the corrected pose advanced by the sensor's
+        increment and matched against the map built so far."""
         st = self.state
-        if not self.config.pose_correction or st.pose is None:
+        source = self.config.pose_source
+        if source == "depth":
+            if "depth" not in observation:
+                raise ValueError("pose_estimator='depth' needs the env's depth sensor; add "
+                                 "'depth' to the env's sensors")
+            return self.odometry.update(observation["depth"], sensed)
+        if source == "none" or st.pose is None:
             return sensed
         predicted = compose_increment(st.pose, st.sensed_pose, sensed)
         return match_pose(st.global_map, self.grid, local, predicted, self.config.pose_search)

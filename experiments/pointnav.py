@@ -32,7 +32,7 @@ import numpy as np
 from tqdm import tqdm
 
 from agents.mappers import MAPPER_REGISTRY, MAPPERS, make_mapper
-from agents.navigator import NavigatorConfig, navigator_config
+from agents.navigator import POSE_ESTIMATORS, NavigatorConfig, navigator_config
 from experiments.pointnav_runner import FOLLOWER, PPO_AGENT, RunSpec, run_tasks, sensors_for
 from experiments.pointnav_stats import bootstrap_ci, paired_comparisons
 from indolayout.precision import cpu_description, resolve_precision
@@ -63,6 +63,7 @@ class PointNavConfig:
     odometry_noise: float = 0.0          # the pose sensor's multiplier (--noise unless given)
     local_goal_distance: float = NavigatorConfig.local_goal_distance  # m along the plan
     pose_correction: bool = False        # match local maps to the global map (noisy odometry)
+    pose_estimator: str = "none"         # none | scan | depth (agents.navigator)
     sliding: bool = False                # the env slides along obstacles (Habitat-lab default)
     nav: dict[str, str] = field(default_factory=dict)  # NavigatorConfig overrides (--nav)
     ppo: bool = False
@@ -102,7 +103,11 @@ def parse(argv: list[str] | None) -> PointNavConfig:
                    default=NavigatorConfig.local_goal_distance,
                    help="m along the planned path to the local policy's goal")
     p.add_argument("--pose-correction", action="store_true",
-                   help="correct noisy odometry by matching each local map to the global map")
+                   help="= --pose-estimator scan")
+    p.add_argument("--pose-estimator", default="none", choices=list(POSE_ESTIMATORS),
+                   help="the agent's pose with noisy odometry: none (the odometry), scan "
+                        "(local map matched to the global map), depth (depth odometry fused "
+                        "with the odometry; adds the depth sensor)")
     p.add_argument("--sliding", action="store_true",
                    help="slide along obstacles on a blocked forward step (Habitat-lab's "
                         "default); off: a blocked step stops at the obstacle (OccAnt's setting)")
@@ -131,7 +136,9 @@ def parse(argv: list[str] | None) -> PointNavConfig:
                          follower=not a.no_follower, noise=a.noise,
                          odometry_noise=a.noise if a.odometry_noise is None else a.odometry_noise,
                          local_goal_distance=a.local_goal_distance,
-                         pose_correction=a.pose_correction, sliding=a.sliding,
+                         pose_correction=a.pose_correction or a.pose_estimator == "scan",
+                         pose_estimator="scan" if a.pose_correction else a.pose_estimator,
+                         sliding=a.sliding,
                          nav=dict(_key_value(kv, p) for kv in a.nav),
                          local_policies=a.local_policy or ["heuristic"], ppo=PPO_AGENT in a.agent,
                          ppo_deterministic=a.ppo_deterministic, precision=a.precision,
@@ -148,8 +155,10 @@ def parse(argv: list[str] | None) -> PointNavConfig:
         tag += f"_odometry{cfg.odometry_noise:g}"
     if cfg.local_goal_distance != NavigatorConfig.local_goal_distance:
         tag += f"_lgd{cfg.local_goal_distance:g}"
-    if cfg.pose_correction:
+    if cfg.pose_estimator == "scan":
         tag += "_posecorrection"
+    elif cfg.pose_estimator != "none":
+        tag += f"_pose{cfg.pose_estimator}"
     if cfg.sliding:
         tag += "_sliding"
     try:
@@ -287,12 +296,14 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     agents = agent_names(cfg)
     env_kwargs = {"split": cfg.split, "episodes": episodes, "image_size": cfg.image_size,
-                  "sensors": sensors_for(agents), "actuation_noise": cfg.noise,
+                  "sensors": sensors_for(agents, depth=cfg.pose_estimator == "depth"),
+                  "actuation_noise": cfg.noise,
                   "odometry_noise": cfg.odometry_noise, "allow_sliding": cfg.sliding}
     spec = RunSpec(env_kwargs, cfg.checkpoints, cfg.seed, cfg.max_steps,
                    str(out / "videos") if cfg.video else None,
                    navigator={**cfg.nav, "local_goal_distance": cfg.local_goal_distance,
-                              "pose_correction": cfg.pose_correction},
+                              "pose_estimator": cfg.pose_estimator,
+                              "odometry_noise": cfg.odometry_noise},
                    ppo_deterministic=cfg.ppo_deterministic, precision=cfg.precision)
     records = {a: [] if cfg.fresh else read_records(out / f"episodes_{a}.jsonl")
                for a in agents}
@@ -351,8 +362,8 @@ def main(argv: list[str] | None = None) -> int:
                 notes=f"{cfg.episodes_per_difficulty} episodes per difficulty on {cfg.num_scenes} "
                       f"'{cfg.split}' houses, seed {cfg.seed}; max {cfg.max_steps} steps; noise "
                       f"multipliers: actuation {cfg.noise:g}, odometry {cfg.odometry_noise:g}; local "
-                      f"goals {cfg.local_goal_distance:g} m ahead on the plan; pose correction "
-                      f"{'on' if cfg.pose_correction else 'off'}; sliding "
+                      f"goals {cfg.local_goal_distance:g} m ahead on the plan; pose estimator "
+                      f"{cfg.pose_estimator}; sliding "
                       f"{'on' if cfg.sliding else 'off'}"
                       + (f"; navigator overrides {cfg.nav}" if cfg.nav else "")
                       + f"; learned mappers at {resolve_precision(cfg.precision, 'cpu')} "

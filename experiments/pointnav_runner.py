@@ -70,9 +70,10 @@ class RunSpec:
     precision: str = "auto"                                  # learned mappers' autocast
 
 
-def sensors_for(mappers: list[str]) -> list[str]:
-    """The env sensors the agents of a run need."""
-    need = set(BASE_SENSORS)
+def sensors_for(mappers: list[str], depth: bool = False) -> list[str]:
+    """The env sensors the agents of a run need (``depth``: also the depth camera, for the
+    depth pose estimator)."""
+    need = set(BASE_SENSORS) | ({"depth"} if depth else set())
     for m in mappers:
         m = m.partition("@")[0]
         if m in (FOLLOWER, PPO_AGENT):

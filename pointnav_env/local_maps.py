@@ -250,6 +250,22 @@ def _pixel_rays(height: int, width: int, hfov_deg: float) -> tuple[np.ndarray, n
     return left, up
 
 
+def depth_points(depth: np.ndarray, hfov_deg: float = HFOV_DEG,
+                 camera_height: float = CAMERA_HEIGHT) -> np.ndarray:
+    """(N, 3) float32 points of a depth image in the agent frame: forward, left and height
+    above the floor (m), one per pixel with a hit (depth > 0 and finite). Same camera model
+    as :func:`visible_local_map` (level pinhole at ``camera_height``, looking ahead)."""
+    d = np.asarray(depth, dtype=np.float32)
+    if d.ndim == 3 and d.shape[-1] == 1:
+        d = d[..., 0]
+    if d.ndim != 2:
+        raise ValueError(f"depth must be (H, W) or (H, W, 1), got shape {d.shape}")
+    left_k, up_k = _pixel_rays(d.shape[0], d.shape[1], float(hfov_deg))
+    valid = (d > 0) & np.isfinite(d)
+    dv = d[valid]
+    return np.stack([dv, left_k[valid] * dv, camera_height + up_k[valid] * dv], axis=-1)
+
+
 def visible_local_map(depth: np.ndarray, hfov_deg: float = HFOV_DEG,
                       camera_height: float = CAMERA_HEIGHT,
                       min_height: float = OBSTACLE_MIN_HEIGHT,

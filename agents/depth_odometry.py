@@ -1,0 +1,203 @@
+"""Depth odometry: the agent's planar motion between frames from its depth images, fused
+with the (noisy) odometry increment, so that pose drift grows far slower than odometry's.
+
+Classical, no learning (chosen by measurement against the scan-to-map matcher and the raw
+odometry, ``python -m experiments.bench_pose``):
+
+1. **Points.** Each depth image is unprojected (:func:`pointnav_env.local_maps.depth_points`)
+   and the points in the obstacle band (0.2-1.5 m above the floor: walls and furniture; the
+   floor carries no planar information) within ``max_range`` are projected to the floor
+   plane and thinned on a ``voxel`` grid: a 2-D scan in the agent frame (x ahead, y left).
+2. **Keyframe matching.** The current scan is registered to a keyframe scan by Gauss-Newton
+   on point-to-line distances (each keyframe point has a normal from its neighbours, scipy's
+   cKDTree), Huber-weighted, with correspondences farther than ``max_pair_distance``
+   dropped. The odometry increment since the keyframe is both the initial guess and a
+   Gaussian prior (information ``1 / prior_std^2``), so a degenerate scan (a single wall, a
+   blank view) falls back to odometry along the directions it cannot observe, and an empty
+   one gives odometry exactly. This is the maximum a posteriori SE(2) increment under those
+   two noise models.
+3. **Keyframes.** Matching to a keyframe instead of to the previous frame keeps the error
+   from accumulating every step; a new keyframe is taken when the agent has moved more than
+   ``keyframe_distance`` or turned more than ``keyframe_angle_deg`` from it, or when fewer
+   than ``min_pairs`` correspondences remain.
+
+Frames: poses (x, y, yaw) in the episode's start frame, as the ``pose`` sensor gives them;
+increments via :mod:`pointnav_env.se2`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from pointnav_env import se2
+from pointnav_env.conventions import (CAMERA_HEIGHT, HFOV_DEG, OBSTACLE_MAX_HEIGHT,
+                                      OBSTACLE_MIN_HEIGHT, wrap_angle)
+from pointnav_env.local_maps import depth_points
+
+
+@dataclass(frozen=True)
+class DepthOdometryConfig:
+    """Rules of :class:`DepthOdometry` (metres, degrees at this edge). Chosen on ``train``
+    houses with one-step matches (``/tmp``-free record: README, "Noisy PointNav")."""
+
+    max_range: float = 4.0            # m: farther points are too sparse at 128 px
+    voxel: float = 0.02               # m: scan thinning grid
+    max_points: int = 3000            # per scan, after thinning (evenly subsampled)
+    normal_neighbours: int = 6        # keyframe points used for each normal
+    max_pair_distance: float = 0.04   # m: farther correspondences are dropped
+    huber: float = 0.01               # m: residuals beyond this are down-weighted
+    point_std: float = 0.01           # m: noise of one point-to-line residual
+    # odometry increment noise per step (forward, lateral m, heading deg), the prior's std;
+    # the env's odometry noise at multiplier 1 (pointnav_env.noise.ODOMETRY_STD)
+    prior_std: tuple[float, float, float] = (0.01, 0.01, 0.5)
+    iterations: int = 12
+    min_pairs: int = 40               # fewer: keep the prior and take a new keyframe
+    keyframe_distance: float = 0.75   # m
+    keyframe_angle_deg: float = 30.0
+    hfov_deg: float = HFOV_DEG
+    camera_height: float = CAMERA_HEIGHT
+
+    def __post_init__(self) -> None:
+        if min(self.max_range, self.voxel, self.point_std, self.max_pair_distance) <= 0 or \
+                min(self.prior_std) <= 0:
+            raise ValueError("max_range, voxel, point_std, max_pair_distance and prior_std "
+                             "must be positive")
+
+
+def planar_scan(depth: np.ndarray, config: DepthOdometryConfig | None = None) -> np.ndarray:
+    """(N, 2) float64 floor-plane points (forward, left; m) of the obstacle-band pixels of a
+    depth image, thinned to one per ``voxel`` cell (the cell's mean) and at most
+    ``max_points``."""
+    c = config or DepthOdometryConfig()
+    p = depth_points(depth, c.hfov_deg, c.camera_height)
+    keep = (p[:, 2] >= OBSTACLE_MIN_HEIGHT) & (p[:, 2] <= OBSTACLE_MAX_HEIGHT) & (
+        np.hypot(p[:, 0], p[:, 1]) <= c.max_range)
+    xy = p[keep, :2].astype(np.float64)
+    if len(xy) == 0:
+        return np.zeros((0, 2))
+    cells = np.floor(xy / c.voxel).astype(np.int64)
+    _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
+    sums = np.zeros((len(counts), 2))
+    np.add.at(sums, inverse.reshape(-1), xy)
+    pts = sums / counts[:, None]
+    if len(pts) > c.max_points:
+        pts = pts[np.linspace(0, len(pts) - 1, c.max_points).astype(np.int64)]
+    return pts
+
+
+def scan_normals(points: np.ndarray, k: int) -> np.ndarray:
+    """(N, 2) unit normals of a 2-D scan: the least-variance direction of each point's ``k``
+    nearest neighbours (itself included)."""
+    if len(points) < 3:
+        return np.tile([1.0, 0.0], (len(points), 1))
+    k = min(k, len(points))
+    _, idx = cKDTree(points).query(points, k=k)
+    nb = points[idx] - points[idx].mean(axis=1, keepdims=True)           # (N, k, 2)
+    cov = np.einsum("nki,nkj->nij", nb, nb)
+    _, vecs = np.linalg.eigh(cov)                                          # ascending
+    return vecs[:, :, 0]
+
+
+@dataclass
+class _Keyframe:
+    pose: np.ndarray         # estimated pose of the keyframe (start frame)
+    sensed: np.ndarray       # the pose sensor's reading at the keyframe
+    points: np.ndarray       # (N, 2) scan
+    normals: np.ndarray
+    tree: cKDTree
+
+
+@dataclass
+class DepthOdometry:
+    """Per-episode pose estimate from depth + odometry; :meth:`update` once per step."""
+
+    config: DepthOdometryConfig = field(default_factory=DepthOdometryConfig)
+    noise_multiplier: float = 1.0     # the odometry noise level the prior assumes
+    pose: np.ndarray | None = None
+    last_pairs: int = 0
+    _key: _Keyframe | None = None
+    _last_sensed: np.ndarray | None = None
+
+    def reset(self) -> None:
+        self.pose, self._key, self.last_pairs, self._last_sensed = None, None, 0, None
+
+    def _keyframe(self, pose: np.ndarray, sensed: np.ndarray, scan: np.ndarray) -> None:
+        self._key = _Keyframe(pose.copy(), sensed.copy(), scan,
+                              scan_normals(scan, self.config.normal_neighbours),
+                              cKDTree(scan) if len(scan) else None)
+
+    def update(self, depth: np.ndarray, sensed: np.ndarray) -> np.ndarray:
+        """The estimated pose (3,) for this step from its depth image (H, W[, 1]) m and the
+        pose sensor's (noisy) reading ``sensed`` (x, y, yaw)."""
+        sensed = np.asarray(sensed, np.float64)
+        scan = planar_scan(depth, self.config)
+        if self.pose is None or self._key is None:
+            self.pose, self._last_sensed = sensed.copy(), sensed.copy()
+            self._keyframe(self.pose, sensed, scan)
+            return self.pose
+        key = self._key
+        prior = se2.relative(key.sensed, sensed)         # odometry increment since the key
+        # start from the last estimate advanced by this step's odometry increment: closer
+        # than the prior, whose error grows with the steps since the keyframe
+        guess = se2.relative(key.pose, se2.compose(self.pose,
+                                                   se2.relative(self._last_sensed, sensed)))
+        inc, self.last_pairs = self.match(key, scan, prior, guess)
+        self.pose, self._last_sensed = se2.compose(key.pose, inc), sensed.copy()
+        c = self.config
+        if (math.hypot(inc[0], inc[1]) > c.keyframe_distance
+                or abs(inc[2]) > math.radians(c.keyframe_angle_deg)
+                or self.last_pairs < c.min_pairs):
+            self._keyframe(self.pose, sensed, scan)
+        return self.pose
+
+    def match(self, key: _Keyframe, scan: np.ndarray, prior: np.ndarray,
+              guess: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+        """The MAP increment (3,) of ``scan``'s frame in the keyframe's frame, and the
+        number of correspondences used at the last iteration. ``guess`` (default: the
+        prior) starts the iterations; the correspondence gate shrinks from 3x to 1x
+        ``max_pair_distance`` over the first third of them. The prior's std grows with the
+        steps since the keyframe (random walk), estimated from its size."""
+        c = self.config
+        xi = np.asarray(prior if guess is None else guess, np.float64).copy()
+        steps = max(1.0, math.hypot(prior[0], prior[1]) / 0.25 + abs(prior[2])
+                    / math.radians(10.0))
+        std = np.array([c.prior_std[0], c.prior_std[1], math.radians(c.prior_std[2])]) * \
+            max(self.noise_multiplier, 1e-3) * math.sqrt(steps)
+        w_prior = np.diag(1.0 / std ** 2)
+        if key.tree is None or len(scan) == 0:
+            return xi, 0
+        pairs = 0
+        for it in range(c.iterations):
+            gate = c.max_pair_distance * max(1.0, 3.0 - 6.0 * it / max(c.iterations, 1))
+            cos, sin = math.cos(xi[2]), math.sin(xi[2])
+            p = scan @ np.array([[cos, sin], [-sin, cos]]) + xi[:2]
+            dist, idx = key.tree.query(p, distance_upper_bound=gate)
+            ok = np.isfinite(dist)
+            pairs = int(ok.sum())
+            if pairs < 3:
+                break
+            q, n, s, pp = key.points[idx[ok]], key.normals[idx[ok]], scan[ok], p[ok]
+            r = np.einsum("ij,ij->i", n, pp - q)                       # point-to-line
+            dp = np.stack([-sin * s[:, 0] - cos * s[:, 1], cos * s[:, 0] - sin * s[:, 1]], -1)
+            jac = np.stack([n[:, 0], n[:, 1], np.einsum("ij,ij->i", n, dp)], -1)
+            a = np.abs(r)
+            w = np.where(a <= c.huber, 1.0, c.huber / np.maximum(a, 1e-12)) / c.point_std ** 2
+            h = (jac * w[:, None]).T @ jac + w_prior
+            g = (jac * w[:, None]).T @ r + w_prior @ _diff(xi, prior)
+            step = np.linalg.solve(h, g)
+            xi = xi - step
+            xi[2] = float(wrap_angle(xi[2]))
+            if gate <= c.max_pair_distance and np.abs(step[:2]).max() < 1e-5 \
+                    and abs(step[2]) < 1e-6:
+                break
+        return xi, pairs
+
+
+def _diff(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    d = np.asarray(a, np.float64) - np.asarray(b, np.float64)
+    d[2] = float(wrap_angle(d[2]))
+    return d

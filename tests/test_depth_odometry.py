@@ -1,0 +1,104 @@
+"""Depth odometry (agents.depth_odometry): scans from depth, the MAP match against known
+motions, the odometry prior on degenerate and empty scans, and drift on a real trajectory."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from agents.depth_odometry import DepthOdometry, DepthOdometryConfig, planar_scan, scan_normals
+from pointnav_env import se2
+
+
+def _wall_depth(distance: float, size: int = 64) -> np.ndarray:
+    """z-depth of a wall filling the view ``distance`` m ahead (every pixel hits it)."""
+    return np.full((size, size), distance, np.float32)
+
+
+def test_planar_scan_of_a_wall_lies_on_the_wall():
+    scan = planar_scan(_wall_depth(2.0))
+    assert len(scan) > 10
+    np.testing.assert_allclose(scan[:, 0], 2.0, atol=1e-6)
+    # 90 deg field of view: the wall spans left = -2..2 m, within the 4 m range
+    assert scan[:, 1].min() < -1.8 and scan[:, 1].max() > 1.8
+    assert np.abs(scan_normals(scan, 6)[:, 0]).min() > 0.99  # normals along x
+
+
+def _room(n: int = 400) -> np.ndarray:
+    """Points on three walls of a 4 x 3 m room around the origin (keyframe frame)."""
+    t = np.linspace(0, 1, n)
+    return np.concatenate([np.stack([np.full(n, 2.0), -1.5 + 3 * t], 1),      # front
+                           np.stack([-2 + 4 * t, np.full(n, 1.5)], 1),        # left
+                           np.stack([-2 + 4 * t, np.full(n, -1.5)], 1)])      # right
+
+
+def _seen_from(points: np.ndarray, pose) -> np.ndarray:
+    return se2.to_frame(pose, points)
+
+
+def _key(vo: DepthOdometry, points: np.ndarray):
+    vo._keyframe(np.zeros(3), np.zeros(3), points)
+    return vo._key
+
+
+def test_match_recovers_a_known_motion_from_a_wrong_prior():
+    truth = np.array([0.21, -0.03, math.radians(8.0)])
+    vo = DepthOdometry()
+    key = _key(vo, _room())
+    prior = truth + np.array([0.02, -0.015, math.radians(0.8)])   # a noisy odometry step
+    inc, pairs = vo.match(key, _seen_from(_room(), truth), prior)
+    assert pairs > 500
+    np.testing.assert_allclose(inc[:2], truth[:2], atol=2e-3)
+    assert abs(inc[2] - truth[2]) < math.radians(0.05)
+
+
+def test_a_single_wall_keeps_the_prior_along_it_and_an_empty_scan_keeps_it_all():
+    wall = np.stack([np.full(600, 2.0), np.linspace(-1.5, 1.5, 600)], 1)
+    truth = np.array([0.25, 0.0, 0.0])
+    prior = np.array([0.23, 0.04, 0.0])   # off by 2 cm across the wall, 4 cm along it
+    vo = DepthOdometry()
+    inc, _ = vo.match(_key(vo, wall), _seen_from(wall, truth), prior)
+    assert abs(inc[0] - truth[0]) < 3e-3         # across the wall: observed
+    assert abs(inc[1] - prior[1]) < 1e-2         # along it: unobservable, the prior stays
+    empty, pairs = vo.match(_key(vo, wall), np.zeros((0, 2)), prior)
+    assert pairs == 0
+    np.testing.assert_array_equal(empty, prior)
+
+
+def test_first_update_returns_the_sensor_and_bad_config_is_refused():
+    vo = DepthOdometry()
+    first = vo.update(_wall_depth(2.0), np.array([1.0, 2.0, 0.3]))
+    np.testing.assert_array_equal(first, [1.0, 2.0, 0.3])
+    with pytest.raises(ValueError, match="positive"):
+        DepthOdometryConfig(voxel=0.0)
+
+
+def test_on_a_noisy_trajectory_heading_drifts_far_less_than_odometry():
+    import gymnasium as gym
+
+    import pointnav_env  # noqa: F401 - registers the env
+    from pointnav_env.follower import ShortestPathFollower
+    from pointnav_env.sensors import episode_start, pose_in_start_frame
+
+    env = gym.make("IndoPointNav-v0", split="train", num_scenes=1, catalog="none",
+                   sensors=("depth", "pose"), actuation_noise=1.0, odometry_noise=1.0)
+    u = env.unwrapped
+    obs, _ = env.reset(seed=1)
+    follower, rng, vo = ShortestPathFollower(u), np.random.default_rng(1), DepthOdometry()
+    odo_err, vo_err = [], []
+    for _ in range(150):
+        a = u.sim.agent
+        true = pose_in_start_frame(a.x, a.y, a.yaw, episode_start(u.episode)).astype(float)
+        est = vo.update(obs["depth"], obs["pose"])
+        odo_err.append(abs(math.remainder(float(obs["pose"][2]) - true[2], 2 * math.pi)))
+        vo_err.append(abs(math.remainder(est[2] - true[2], 2 * math.pi)))
+        action = follower.act()
+        if action == 0 or rng.random() < 0.2:
+            action = int(rng.integers(1, 4))
+        obs, _, term, trunc, _ = env.step(action)
+        if term or trunc:
+            break
+    env.close()
+    assert np.mean(vo_err) < 0.5 * np.mean(odo_err)
