@@ -1,0 +1,221 @@
+"""Pose estimators side by side on noisy trajectories: the raw odometry, the scan-to-map
+matcher and the depth odometry, on the same steps.
+
+    python -m experiments.bench_pose --split val --trajectories 10 --steps 500 --noise 1
+
+Each trajectory walks a house of the split with LoCoBot actuation and odometry noise
+(``--noise``): the shortest-path follower toward the episode's goal, a random move instead
+in ``--random-prob`` of the steps (and instead of STOP), so the walks turn, detour and
+brush furniture as navigating agents do. Every estimator sees the same observations
+(``pose``: the noisy odometry; ``local_map``: the oracle local map, for the scan matcher's
+map; ``depth``). Reported, per estimator: the error of each step's increment (translation
+m, heading deg), the pose error (drift) after 100 and 500 steps (median and mean over
+trajectories), and ms per step; a plot of drift against steps. Written to ``--out``
+(``bench_pose.json``, ``bench_pose.md``, ``drift.png``) with the command, config and code
+version.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.depth_odometry import DepthOdometry
+from agents.global_map import GlobalMapConfig, global_grid, probs_to_channels, register
+from agents.mappers import one_hot
+from agents.pose_correction import PoseCorrectionConfig, compose_increment, match_pose
+from pointnav_env import se2
+from pointnav_env.provenance import provenance, write_json
+
+ESTIMATORS = ("odometry", "scan", "depth")
+
+
+@dataclass
+class PoseBenchConfig:
+    split: str = "val"
+    num_scenes: int = 10
+    trajectories: int = 10
+    steps: int = 499           # the env truncates episodes at 500 steps
+    noise: float = 1.0
+    random_prob: float = 0.2
+    seed: int = 0
+    out: str = "results/pose"
+
+
+class _Scan:
+    """The scan-to-map matcher as the navigator runs it: predict with the odometry
+    increment, match the oracle local map against the map built so far, register."""
+
+    def __init__(self) -> None:
+        self.map_cfg = GlobalMapConfig()
+        self.grid = global_grid(self.map_cfg)
+        n = self.map_cfg.size
+        self.global_map = np.zeros((2, n, n), np.float32)
+        self.pose: np.ndarray | None = None
+        self.sensed: np.ndarray | None = None
+        self.search = PoseCorrectionConfig()
+
+    def update(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        sensed = np.asarray(obs["pose"], np.float64)
+        local = one_hot(obs["local_map"])
+        if self.pose is None:
+            pose = sensed
+        else:
+            pose = match_pose(self.global_map, self.grid, local,
+                              compose_increment(self.pose, self.sensed, sensed), self.search)
+        register(self.global_map, probs_to_channels(local), tuple(pose), self.map_cfg,
+                 inplace=True)
+        self.pose, self.sensed = np.asarray(pose, np.float64), sensed
+        return self.pose
+
+
+def run_trajectory(env, seed: int, cfg: PoseBenchConfig) -> dict[str, Any]:
+    """True and estimated poses (start frame) of one walk, and each estimator's time."""
+    from pointnav_env.follower import ShortestPathFollower  # noqa: PLC0415
+    from pointnav_env.sensors import episode_start, pose_in_start_frame  # noqa: PLC0415
+
+    u = env.unwrapped
+    obs, _ = env.reset(seed=seed)
+    follower, rng = ShortestPathFollower(u), np.random.default_rng([cfg.seed, seed])
+    depth_vo, scan = DepthOdometry(noise_multiplier=max(cfg.noise, 1e-3)), _Scan()
+    poses: dict[str, list[np.ndarray]] = {k: [] for k in ("true", *ESTIMATORS)}
+    seconds = dict.fromkeys(ESTIMATORS, 0.0)
+    for _ in range(cfg.steps):
+        a = u.sim.agent
+        poses["true"].append(pose_in_start_frame(a.x, a.y, a.yaw,
+                                                 episode_start(u.episode)).astype(np.float64))
+        poses["odometry"].append(np.asarray(obs["pose"], np.float64))
+        for name, fn in (("scan", lambda: scan.update(obs)),
+                         ("depth", lambda: depth_vo.update(obs["depth"], obs["pose"]))):
+            t0 = time.perf_counter()
+            poses[name].append(np.array(fn(), np.float64))
+            seconds[name] += time.perf_counter() - t0
+        action = follower.act()
+        if action == 0 or rng.random() < cfg.random_prob:
+            action = int(rng.integers(1, 4))
+        obs, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            break
+    return {"poses": {k: np.array(v) for k, v in poses.items()}, "seconds": seconds,
+            "episode": u.episode.episode_id, "scene": u.episode.scene_id}
+
+
+def errors(true: np.ndarray, est: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-step pose errors (m, deg) and increment errors (m, deg) of one trajectory."""
+    pos = np.hypot(*(est[:, :2] - true[:, :2]).T)
+    head = np.degrees(np.abs(se2.wrap_angle(est[:, 2] - true[:, 2])))
+    inc_t, inc_h = [], []
+    for k in range(1, len(true)):
+        d = se2.relative(est[k - 1], est[k]) - se2.relative(true[k - 1], true[k])
+        inc_t.append(math.hypot(d[0], d[1]))
+        inc_h.append(abs(math.degrees(se2.wrap_angle(d[2]))))
+    return {"position": pos, "heading": head, "step_translation": np.array(inc_t),
+            "step_heading": np.array(inc_h)}
+
+
+def summarise(runs: list[dict[str, Any]], cfg: PoseBenchConfig) -> list[dict[str, Any]]:
+    rows = []
+    for name in ESTIMATORS:
+        errs = [errors(r["poses"]["true"], r["poses"][name]) for r in runs]
+        steps = sum(len(r["poses"]["true"]) for r in runs)
+        row: dict[str, Any] = {
+            "estimator": name,
+            "step_translation_mm": 1000 * float(np.mean(np.concatenate(
+                [e["step_translation"] for e in errs]))),
+            "step_heading_deg": float(np.mean(np.concatenate([e["step_heading"] for e in errs]))),
+            "ms_per_step": (1000 * sum(r["seconds"].get(name, 0.0) for r in runs) / steps
+                            if name != "odometry" else 0.0)}
+        for at in (100, 500):
+            k = min(at, cfg.steps) - 1
+            pos = [e["position"][min(k, len(e["position"]) - 1)] for e in errs]
+            head = [e["heading"][min(k, len(e["heading"]) - 1)] for e in errs]
+            row[f"drift_{at}_median_m"] = float(np.median(pos))
+            row[f"drift_{at}_mean_m"] = float(np.mean(pos))
+            row[f"heading_{at}_median_deg"] = float(np.median(head))
+        rows.append(row)
+    return rows
+
+
+def plot(runs: list[dict[str, Any]], path: Path) -> None:
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    for name in ESTIMATORS:
+        errs = [errors(r["poses"]["true"], r["poses"][name]) for r in runs]
+        n = min(len(e["position"]) for e in errs)
+        for ax, key, unit in ((axes[0], "position", "m"), (axes[1], "heading", "deg")):
+            m = np.stack([e[key][:n] for e in errs])
+            med, lo, hi = (np.percentile(m, q, axis=0) for q in (50, 25, 75))
+            line, = ax.plot(np.arange(n), med, label=name)
+            ax.fill_between(np.arange(n), lo, hi, color=line.get_color(), alpha=0.2)
+            ax.set_xlabel("step")
+            ax.set_ylabel(f"pose error ({unit})")
+    axes[0].set_title("position drift (median, 25-75 %)")
+    axes[1].set_title("heading drift")
+    axes[0].legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    import gymnasium as gym  # noqa: PLC0415
+
+    import pointnav_env  # noqa: F401, PLC0415 - registers the env
+    from experiments.cli import add_dataclass_args, config_from_args  # noqa: PLC0415
+    from experiments.report import write_table  # noqa: PLC0415
+
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    add_dataclass_args(p, PoseBenchConfig())
+    cfg = config_from_args(PoseBenchConfig, p.parse_args(argv))
+    env = gym.make("IndoPointNav-v0", split=cfg.split, num_scenes=cfg.num_scenes,
+                   sensors=("depth", "pose", "local_map"), actuation_noise=cfg.noise,
+                   odometry_noise=cfg.noise, catalog="auto")
+    from tqdm import tqdm  # noqa: PLC0415
+
+    runs = [run_trajectory(env, cfg.seed * 1000 + i, cfg)
+            for i in tqdm(range(cfg.trajectories), desc="trajectories")]
+    env.close()
+    rows = summarise(runs, cfg)
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    plot(runs, out / "drift.png")
+    cols = ["estimator", "step_translation_mm", "step_heading_deg", "drift_100_median_m",
+            "drift_100_mean_m", "heading_100_median_deg", "drift_500_median_m",
+            "drift_500_mean_m", "heading_500_median_deg", "ms_per_step"]
+    write_table(out, "bench_pose", rows, cols, asdict(cfg),
+                f"Pose estimators on {cfg.trajectories} noisy '{cfg.split}' trajectories "
+                f"(noise {cfg.noise:g})",
+                ["estimator", "step err (mm)", "step err (deg)", "drift@100 med (m)",
+                 "drift@100 mean (m)", "heading@100 med (deg)", "drift@500 med (m)",
+                 "drift@500 mean (m)", "heading@500 med (deg)", "ms/step"],
+                notes="Step errors: the estimated increment between consecutive steps against "
+                      "the true one. Drift: the pose error after that many steps (a walk "
+                      "shorter than 500 steps counts at its last step). Scan: oracle local "
+                      "maps matched to the map built so far (agents.pose_correction); depth: "
+                      "agents.depth_odometry.")
+    write_json(out / "trajectories.json", {
+        "runs": [{"episode": r["episode"], "scene": r["scene"],
+                  "poses": {k: v.round(5).tolist() for k, v in r["poses"].items()}}
+                 for r in runs], "provenance": provenance(asdict(cfg))})
+    for r in rows:
+        print(f"{r['estimator']:9s} step {r['step_translation_mm']:6.2f} mm "
+              f"{r['step_heading_deg']:.3f} deg | drift@100 {r['drift_100_median_m']:.3f} m "
+              f"@500 {r['drift_500_median_m']:.3f} m ({r['heading_500_median_deg']:.2f} deg) | "
+              f"{r['ms_per_step']:.1f} ms")
+    print(f"written to {out}/")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
