@@ -49,7 +49,7 @@ from pointnav_env.measures import STOP
 
 
 
-POSE_ESTIMATORS = ("none", "scan", "depth")
+POSE_ESTIMATORS = ("none", "scan", "depth", "depth+scan")
 
 
 @dataclass(frozen=True)
@@ -89,7 +89,8 @@ class NavigatorConfig:
     # the pose the navigator believes, for the noisy setting: "none" (the pose sensor's
     # odometry), "scan" (each local map matched against the global map,
     # agents.pose_correction) or "depth" (depth odometry fused with the odometry,
-    # agents.depth_odometry; needs the depth sensor). pose_correction=True is the old
+    # agents.depth_odometry; needs the depth sensor) or "depth+scan" (the depth odometry's
+    # increment predicts, the scan match corrects). pose_correction=True is the old
     # spelling of "scan".
     pose_estimator: str = "none"
     pose_correction: bool = False
@@ -165,7 +166,8 @@ class Navigator:
         self.rng = np.random.default_rng([self.seed, self.episodes])
         self.episodes += 1
         self.odometry = (DepthOdometry(self.config.depth_odometry, self.config.odometry_noise)
-                         if self.config.pose_source == "depth" else None)
+                         if self.config.pose_source.startswith("depth") else None)
+        self._odometry_prev: np.ndarray | None = None
 
     # --- one step ---------------------------------------------------------------------
     def act(self, observation: dict[str, np.ndarray]) -> int:
@@ -206,15 +208,21 @@ class Navigator:
     def _estimate_pose(self, sensed: np.ndarray, local: np.ndarray,
                        observation: dict[str, np.ndarray]) -> np.ndarray:
         """The pose sensor's reading (``pose_estimator="none"``); the depth odometry's
-        estimate (``"depth"``); or (``"scan"``) the corrected pose advanced by the sensor's
-        increment and matched against the map built so far."""
+        estimate (``"depth"``); or the corrected pose advanced by the sensor's increment
+        (``"scan"``) or the depth odometry's (``"depth+scan"``) and matched against the map
+        built so far."""
         st = self.state
         source = self.config.pose_source
-        if source == "depth":
+        if source.startswith("depth"):
             if "depth" not in observation:
-                raise ValueError("pose_estimator='depth' needs the env's depth sensor; add "
-                                 "'depth' to the env's sensors")
-            return self.odometry.update(observation["depth"], sensed)
+                raise ValueError(f"pose_estimator={source!r} needs the env's depth sensor; "
+                                 "add 'depth' to the env's sensors")
+            visual = self.odometry.update(observation["depth"], sensed)
+            prev, self._odometry_prev = self._odometry_prev, visual
+            if source == "depth" or st.pose is None:
+                return visual if source == "depth" else sensed
+            predicted = compose_increment(st.pose, prev, visual)
+            return match_pose(st.global_map, self.grid, local, predicted, self.config.pose_search)
         if source == "none" or st.pose is None:
             return sensed
         predicted = compose_increment(st.pose, st.sensed_pose, sensed)

@@ -3,7 +3,8 @@ matcher and the depth odometry, on the same steps.
 
     python -m experiments.bench_pose --split val --trajectories 10 --steps 500 --noise 1
 
-Each trajectory walks a house of the split with LoCoBot actuation and odometry noise
+``depth+scan`` predicts each pose with the depth odometry's increment and corrects it by the
+scan match. Each trajectory walks a house of the split with LoCoBot actuation and odometry noise
 (``--noise``): the shortest-path follower toward the episode's goal, a random move instead
 in ``--random-prob`` of the steps (and instead of STOP), so the walks turn, detour and
 brush furniture as navigating agents do. Every estimator sees the same observations
@@ -34,7 +35,7 @@ from agents.pose_correction import PoseCorrectionConfig, compose_increment, matc
 from pointnav_env import se2
 from pointnav_env.provenance import provenance, write_json
 
-ESTIMATORS = ("odometry", "scan", "depth")
+ESTIMATORS = ("odometry", "scan", "depth", "depth+scan")
 
 
 @dataclass
@@ -53,7 +54,9 @@ class _Scan:
     """The scan-to-map matcher as the navigator runs it: predict with the odometry
     increment, match the oracle local map against the map built so far, register."""
 
-    def __init__(self) -> None:
+    def __init__(self, odometry: DepthOdometry | None = None) -> None:
+        self.odometry = odometry  # predict with the depth odometry's increment instead
+        self.visual: np.ndarray | None = None
         self.map_cfg = GlobalMapConfig()
         self.grid = global_grid(self.map_cfg)
         n = self.map_cfg.size
@@ -65,6 +68,8 @@ class _Scan:
     def update(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         sensed = np.asarray(obs["pose"], np.float64)
         local = one_hot(obs["local_map"])
+        if self.odometry is not None:  # the depth odometry's reading replaces the sensor's
+            sensed = self.odometry.update(obs["depth"], obs["pose"]).copy()
         if self.pose is None:
             pose = sensed
         else:
@@ -85,6 +90,7 @@ def run_trajectory(env, seed: int, cfg: PoseBenchConfig) -> dict[str, Any]:
     obs, _ = env.reset(seed=seed)
     follower, rng = ShortestPathFollower(u), np.random.default_rng([cfg.seed, seed])
     depth_vo, scan = DepthOdometry(noise_multiplier=max(cfg.noise, 1e-3)), _Scan()
+    fused = _Scan(DepthOdometry(noise_multiplier=max(cfg.noise, 1e-3)))
     poses: dict[str, list[np.ndarray]] = {k: [] for k in ("true", *ESTIMATORS)}
     seconds = dict.fromkeys(ESTIMATORS, 0.0)
     for _ in range(cfg.steps):
@@ -93,7 +99,8 @@ def run_trajectory(env, seed: int, cfg: PoseBenchConfig) -> dict[str, Any]:
                                                  episode_start(u.episode)).astype(np.float64))
         poses["odometry"].append(np.asarray(obs["pose"], np.float64))
         for name, fn in (("scan", lambda: scan.update(obs)),
-                         ("depth", lambda: depth_vo.update(obs["depth"], obs["pose"]))):
+                         ("depth", lambda: depth_vo.update(obs["depth"], obs["pose"])),
+                         ("depth+scan", lambda: fused.update(obs))):
             t0 = time.perf_counter()
             poses[name].append(np.array(fn(), np.float64))
             seconds[name] += time.perf_counter() - t0
@@ -203,7 +210,8 @@ def main(argv: list[str] | None = None) -> int:
                       "the true one. Drift: the pose error after that many steps (a walk "
                       "shorter than 500 steps counts at its last step). Scan: oracle local "
                       "maps matched to the map built so far (agents.pose_correction); depth: "
-                      "agents.depth_odometry.")
+                      "agents.depth_odometry; depth+scan: the depth odometry's increment "
+                      "predicts, the scan match corrects.")
     write_json(out / "trajectories.json", {
         "runs": [{"episode": r["episode"], "scene": r["scene"],
                   "poses": {k: v.round(5).tolist() for k, v in r["poses"].items()}}

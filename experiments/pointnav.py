@@ -296,7 +296,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     agents = agent_names(cfg)
     env_kwargs = {"split": cfg.split, "episodes": episodes, "image_size": cfg.image_size,
-                  "sensors": sensors_for(agents, depth=cfg.pose_estimator == "depth"),
+                  "sensors": sensors_for(agents, depth=cfg.pose_estimator.startswith("depth")),
                   "actuation_noise": cfg.noise,
                   "odometry_noise": cfg.odometry_noise, "allow_sliding": cfg.sliding}
     spec = RunSpec(env_kwargs, cfg.checkpoints, cfg.seed, cfg.max_steps,

@@ -69,7 +69,8 @@ def test_compose_increment_moves_the_corrected_pose_like_the_sensor():
     assert got == pytest.approx([0.25, 0.0, 0.1], abs=1e-9)  # 0.25 m ahead, then +0.1 rad
 
 
-def _corrected_run(odometry_noise: float, steps: int = 80) -> tuple[float, float]:
+def _corrected_run(odometry_noise: float, steps: int = 80, estimator: str = "scan"
+                   ) -> tuple[float, float]:
     """(error of the navigator's corrected pose, error of the pose sensor) in m at its last
     decision, in one seeded episode with the oracle mapper."""
     from agents.mappers import OracleMapper
@@ -78,9 +79,10 @@ def _corrected_run(odometry_noise: float, steps: int = 80) -> tuple[float, float
     from pointnav_env.sensors import pose_in_start_frame
 
     env = IndoPointNavEnv(split="val", num_scenes=1, catalog="none", odometry_noise=odometry_noise,
-                          sensors=("local_map", "pose", "pointgoal_with_gps_compass"))
+                          sensors=("local_map", "pose", "pointgoal_with_gps_compass", "depth"))
     obs, _ = env.reset(seed=11)
-    nav = Navigator(OracleMapper(), NavigatorConfig(pose_correction=True))
+    nav = Navigator(OracleMapper(), NavigatorConfig(pose_estimator=estimator,
+                                                    odometry_noise=max(odometry_noise, 1e-3)))
     ep = env.episode
     start = (ep.start_position[0], ep.start_position[1], ep.start_yaw)
     for _ in range(steps):
@@ -96,8 +98,22 @@ def _corrected_run(odometry_noise: float, steps: int = 80) -> tuple[float, float
     return corrected, sensor
 
 
-def test_pose_correction_keeps_an_exact_pose_and_drifts_less_than_the_sensor():
-    corrected, sensor = _corrected_run(0.0)
+@pytest.mark.parametrize("estimator", ["scan", "depth", "depth+scan"])
+def test_pose_estimators_keep_an_exact_pose_and_drift_less_than_the_sensor(estimator):
+    corrected, sensor = _corrected_run(0.0, estimator=estimator)
     assert sensor < 1e-5 and corrected <= 0.05               # no noise: (almost) no harm
-    corrected, sensor = _corrected_run(4.0)
+    corrected, sensor = _corrected_run(4.0, estimator=estimator)
     assert sensor > 0.1 and corrected < sensor               # noise: less drift than odometry
+
+
+def test_depth_estimators_need_the_depth_sensor():
+    from agents.mappers import OracleMapper
+    from agents.navigator import Navigator, NavigatorConfig
+
+    nav = Navigator(OracleMapper(), NavigatorConfig(pose_estimator="depth"))
+    obs = {"pose": np.zeros(3, np.float32), "local_map": np.full((128, 128), 2, np.uint8),
+           "pointgoal_with_gps_compass": np.array([2.0, 0.0], np.float32)}
+    with pytest.raises(ValueError, match="depth sensor"):
+        nav.act(obs)
+    with pytest.raises(ValueError, match="valid: none, scan, depth"):
+        NavigatorConfig(pose_estimator="gps")
