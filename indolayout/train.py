@@ -165,7 +165,7 @@ def init_model(cfg: TrainConfig) -> torch.nn.Module:
         raise ValueError(f"--init-from {cfg.init_from} was built with "
                          f"{ {k: have[k] for k in differ} }, this run asks for "
                          f"{ {k: want[k] for k in differ} }; pass the same options")
-    return model.float()
+    return model.float().train()
 
 
 def dataset_hash(ds: IndoSceneDataset) -> str:
@@ -392,6 +392,11 @@ class Trainer:
         bar = tqdm(total=self.total_steps, initial=st.step, desc=f"train {cfg.model}",
                    disable=not self.progress or self.rank != 0, dynamic_ncols=True)
         t0 = time.monotonic() - st.seconds
+        # train mode (batch-norm statistics follow the batches): a model loaded from a
+        # checkpoint (--init-from) arrives in eval mode, and validation restores the mode
+        self.model.train()
+        if self.disc is not None:
+            self.disc.train()
         while st.step < self.total_steps and not st.stopped_early and st.epoch < cfg.epochs:
             self.train_ds.set_epoch(st.epoch)
             loader = DataLoader(self.train_ds, batch_sampler=self._epoch_batches(st.epoch),

@@ -225,3 +225,16 @@ def test_fine_tune_starts_from_the_checkpoint_weights(runs, toy_layout_root, tmp
     with pytest.raises(ValueError, match="pass the same options"):
         Trainer(_cfg(toy_layout_root, model="ans", init_from=str(src),
                      encoder="efficientnet_lite0"), tmp_path / "y", progress=False)
+
+
+def test_fine_tune_trains_in_train_mode(runs, toy_layout_root, tmp_path):
+    """A checkpoint loads in eval mode; fine-tuning must still update batch-norm statistics
+    (frozen statistics under changing weights made a fine-tune collapse)."""
+    src = runs / "ans" / "last.pt"
+    trainer = Trainer(_cfg(toy_layout_root, model="ans", init_from=str(src), max_steps=2),
+                      tmp_path / "ft", progress=False)
+    assert trainer.model.training
+    bn = next(k for k in trainer.model.state_dict() if k.endswith("running_mean"))
+    before = trainer.model.state_dict()[bn].clone()
+    trainer.run()
+    assert not torch.equal(trainer.model.state_dict()[bn], before)
