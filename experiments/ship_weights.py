@@ -36,24 +36,26 @@ def train_command(cfg: dict[str, Any], out: str | Path) -> str:
 
 
 def evaluate_and_ship(run: str | Path, name: str, command: str | None = None,
-                      batch_size: int = 32) -> dict[str, Any]:
-    """Evaluate ``run/best.pt`` on its val split (all samples) and ship it as ``name``."""
+                      batch_size: int = 32, max_samples: int | None = None) -> dict[str, Any]:
+    """Evaluate ``run/best.pt`` on its val split (all samples, or ``max_samples`` spread
+    over every house) and ship it as ``name``."""
     model, blob = load_checkpoint(Path(run) / "best.pt")
     cfg = blob["meta"]["train_config"]
     ds = IndoSceneDataset(cfg["data_root"], cfg["val_split"], image_size=cfg["input_size"])
-    res = evaluate_model(blob["class"], model, ds, target="layout", batch_size=batch_size,
-                         progress=True, desc=f"{name} {cfg['val_split']}")
+    kw = {"batch_size": batch_size, "max_samples": max_samples, "progress": True}
+    res = evaluate_model(blob["class"], model, ds, target="layout",
+                         desc=f"{name} {cfg['val_split']}", **kw)
     own = (evaluate_model(blob["class"], model, ds, target=target_key(blob["class"]),
-                          batch_size=batch_size, progress=True, desc=f"{name} own target")
+                          desc=f"{name} own target", **kw)
            if target_key(blob["class"]) != "layout" else None)
-    metrics = {"split": cfg["val_split"], "amodal_target": res["metrics"],
+    where = {"split": cfg["val_split"], "max_samples": max_samples}
+    metrics = {**where, "amodal_target": res["metrics"],
                **({"own_target_" + target_key(blob["class"]): own["metrics"]} if own else {})}
     ship(Path(run) / "best.pt", name, command or train_command(cfg, run), metrics)
     shipped, _ = load_checkpoint(shipped_path(name))
-    res_q = evaluate_model(blob["class"], shipped, ds, target="layout", batch_size=batch_size,
-                           progress=True, desc=f"{name} shipped (int8)")
-    return update_entry(name, val_metrics_shipped={"split": cfg["val_split"],
-                                                   "amodal_target": res_q["metrics"]})
+    res_q = evaluate_model(blob["class"], shipped, ds, target="layout",
+                           desc=f"{name} shipped (int8)", **kw)
+    return update_entry(name, val_metrics_shipped={**where, "amodal_target": res_q["metrics"]})
 
 
 def main(argv: list[str] | None = None) -> int:
