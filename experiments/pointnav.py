@@ -82,9 +82,11 @@ def parse(argv: list[str] | None) -> PointNavConfig:
     p.add_argument("--mapper", action="append", default=None,
                    help=f"repeatable; {', '.join(MAPPERS)}, all, or a checkpoint .pt")
     p.add_argument("--split", default="val", help="houses: train | val | test")
-    p.add_argument("--num-scenes", type=int, default=10, help="houses of the split to use")
-    p.add_argument("--episodes-per-difficulty", type=int, default=4,
-                   help="episodes of each of easy / medium / hard (same for every agent)")
+    p.add_argument("--num-scenes", type=int, default=None,
+                   help="houses of the split to use (default 10; 20 with --mapper all)")
+    p.add_argument("--episodes-per-difficulty", type=int, default=None,
+                   help="episodes of each of easy / medium / hard, the same for every agent "
+                        "(default 4; 30 with --mapper all: the full comparison)")
     p.add_argument("--seed", type=int, default=0,
                    help="episode generation and the agents' random choices")
     p.add_argument("--workers", type=int, default=1, help="episodes in parallel processes")
@@ -128,8 +130,13 @@ def parse(argv: list[str] | None) -> PointNavConfig:
     p.add_argument("--fresh", action="store_true", help="ignore episodes recorded earlier")
     a = p.parse_args(argv)
     mappers = a.mapper if a.mapper is not None else ([] if a.agent else ["indolayout"])
-    if "all" in mappers:
+    full = "all" in mappers
+    if full:
         mappers = [*ALL_ORDER, *(m for m in MAPPERS if m not in ALL_ORDER)]
+    if a.num_scenes is None:
+        a.num_scenes = 20 if full else 10
+    if a.episodes_per_difficulty is None:
+        a.episodes_per_difficulty = 30 if full else 4
     cfg = PointNavConfig(mappers=mappers, split=a.split, num_scenes=a.num_scenes,
                          episodes_per_difficulty=a.episodes_per_difficulty, seed=a.seed,
                          workers=a.workers, max_steps=a.max_steps, video=a.video,
@@ -386,8 +393,8 @@ def main(argv: list[str] | None = None) -> int:
                   "navigator steered by its collision marks alone")
     if cfg.episodes_per_difficulty < 30 and not cfg.noise:
         print("The full comparison (30 episodes per difficulty on 20 val houses, every mapper): "
-              "python -m experiments.pointnav --mapper all --episodes-per-difficulty 30 "
-              "--num-scenes 20 --workers 2; results in results/pointnav/ (README, Results).")
+              "python -m experiments.pointnav --mapper all --workers 2 (30 per difficulty on "
+              "20 houses by default); results in results/pointnav/ (README, Results).")
     return 0
 
 
