@@ -69,7 +69,8 @@ def main(argv: list[str] | None = None) -> int:
                                         "batch_size", "epochs", "max_steps", "lr", "seed",
                                         "workers", "val_every", "val_samples", "patience",
                                         "warmup_steps", "encoder_weights", "token_grid",
-                                        "encoder", "encoder_pretrained", "precision")}
+                                        "encoder", "encoder_pretrained", "precision",
+                                        "init_from")}
     if a.no_attention:
         over["attention"] = False
     if a.no_discriminator:

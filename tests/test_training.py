@@ -238,3 +238,17 @@ def test_fine_tune_trains_in_train_mode(runs, toy_layout_root, tmp_path):
     before = trainer.model.state_dict()[bn].clone()
     trainer.run()
     assert not torch.equal(trainer.model.state_dict()[bn], before)
+
+
+def test_train_mapper_cli_passes_every_flag_to_the_config(runs, toy_layout_root, tmp_path):
+    """Each typed flag of the CLI reaches the run's config (``--init-from`` was once
+    parsed and then dropped, so a 'fine-tune' started from scratch)."""
+    from experiments import train_mapper
+
+    src = runs / "ans" / "last.pt"
+    out = tmp_path / "cli"
+    assert train_mapper.main(["--model", "ans", "--preset", "tiny", "--data",
+                              str(toy_layout_root), "--out", str(out), "--init-from", str(src),
+                              "--max-steps", "1", "--lr", "0.0002", "--no-progress"]) == 0
+    cfg = json.loads((out / "config.json").read_text())["train_config"]
+    assert cfg["init_from"] == str(src) and cfg["max_steps"] == 1 and cfg["lr"] == 2e-4
