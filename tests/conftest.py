@@ -52,7 +52,7 @@ def house3_navmap(house3):
     return NavMap.from_mesh(house3.combined_mesh(), floor_z=0.0)
 
 
-TOY_SPLITS = ("main/train", "main/val", "small/val", "large/val", "shifted/val")
+TOY_SPLITS = ("main/train", "main/val", "small/val", "large/val", "shifted/val", "nav/val")
 
 
 def write_toy_layout_dataset(root: Path, frames: int = 8, houses: int = 2, size: int = 128) -> Path:

@@ -177,12 +177,12 @@ def test_table_commands_smoke(runs, toy_layout_root, tmp_path):
         for ext in ("md", "csv", "json"):
             assert (out / f"{name}.{ext}").exists(), (name, ext)
     comp = json.loads((out / "comparison.json").read_text())
-    assert len(comp["rows"]) == 4 * 4 and comp["config"]["splits"][0] == "main/val"
+    assert len(comp["rows"]) == 4 * 5 and comp["config"]["splits"][0] == "main/val"
     assert all(0 <= r["iou_mean"] <= 1 for r in comp["rows"])
     timing = json.loads((out / "timing.json").read_text())["rows"]
     assert {r["model"] for r in timing} == {"indolayout", "ans", "occant", "occant_rgbd"}
     assert (out / "qualitative.png").stat().st_size > 10_000
-    assert len(list((out / "cache").glob("*.json"))) == 4 * 4 + 4  # models x splits + ablation
+    assert len(list((out / "cache").glob("*.json"))) == 4 * 5 + 4  # models x splits + ablation
     assert layout_tables.main(["--table", "comparison", *args[:-6], "--runs",
                                str(tmp_path / "none")]) == 2
 
