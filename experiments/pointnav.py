@@ -62,7 +62,6 @@ class PointNavConfig:
     noise: float = 0.0
     odometry_noise: float = 0.0          # the pose sensor's multiplier (--noise unless given)
     local_goal_distance: float = NavigatorConfig.local_goal_distance  # m along the plan
-    pose_correction: bool = False        # match local maps to the global map (noisy odometry)
     pose_estimator: str = "none"         # none | scan | depth (agents.navigator)
     sliding: bool = False                # the env slides along obstacles (Habitat-lab default)
     nav: dict[str, str] = field(default_factory=dict)  # NavigatorConfig overrides (--nav)
@@ -143,7 +142,6 @@ def parse(argv: list[str] | None) -> PointNavConfig:
                          follower=not a.no_follower, noise=a.noise,
                          odometry_noise=a.noise if a.odometry_noise is None else a.odometry_noise,
                          local_goal_distance=a.local_goal_distance,
-                         pose_correction=a.pose_correction or a.pose_estimator == "scan",
                          pose_estimator="scan" if a.pose_correction else a.pose_estimator,
                          sliding=a.sliding,
                          nav=dict(_key_value(kv, p) for kv in a.nav),

@@ -116,13 +116,18 @@ class NavigationWalker:
         obs, _ = self.env.reset(options={"episode": ep})
         return obs
 
+    def _continue_here(self) -> bool:
+        """Start the next episode from the agent's pose; False when no goal is left."""
+        a = self.env.sim.agent
+        return self._new_episode(a.xy.copy(), a.yaw) is not None
+
     def _record(self, step: int, action: int | None, obs, collided: bool) -> ExploreStep:
         a = self.env.sim.agent
         return ExploreStep(step, action, obs, a.x, a.y, a.yaw, 0.0, collided)
 
-    def _wall_run(self) -> list[int]:
-        """Actions of a wall run, consumed from the end: forwards (the run stops at the first
-        collision, see :meth:`run`), then the dwell's alternating turn / forward."""
+    def _dwell(self) -> list[int]:
+        """The actions after a wall run collided (consumed from the end): alternating turn /
+        forward at the obstacle, turning one way."""
         c = self.config
         turn = TURN_LEFT if self.rng.random() < 0.5 else TURN_RIGHT
         dwell = [turn if i % 2 == 0 else MOVE_FORWARD for i in range(c.wall_dwell)]
@@ -151,8 +156,7 @@ class NavigationWalker:
             else:
                 action = self.follower.act()
                 if action == STOP or in_episode >= c.episode_steps:
-                    a = self.env.sim.agent
-                    if self._new_episode(a.xy.copy(), a.yaw) is None:
+                    if not self._continue_here():
                         return
                     in_episode = 0
                     action = self.follower.act()
@@ -176,10 +180,9 @@ class NavigationWalker:
             if run_left > 0:
                 run_left -= 1
                 if collided:
-                    run_left, queue = 0, self._wall_run()
+                    run_left, queue = 0, self._dwell()
             yield self._record(step, action, obs, collided)
             if terminated or truncated:  # cannot happen without STOP; be safe anyway
-                a = self.env.sim.agent
-                if self._new_episode(a.xy.copy(), a.yaw) is None:
+                if not self._continue_here():
                     return
                 in_episode = 0
