@@ -12,7 +12,8 @@ episodes for every agent). The shortest-path follower is the top row (``--no-fol
 it). Per agent and difficulty: success, SPL, SoftSPL and time (steps); written as markdown,
 CSV and JSON with the resolved config, and every episode as a line of
 ``episodes_<agent>.jsonl``. Rerunning the same command skips the episodes already recorded
-(``--fresh`` starts over). One failing episode is recorded as failed with its reason.
+with the same weights (sha256) and settings, and reruns the others (``--fresh`` starts
+over). One failing episode is recorded as failed with its reason.
 ``--noise`` scales LoCoBot actuation and odometry noise (``--odometry-noise`` sets the pose
 sensor's part alone); ``--local-goal-distance`` moves the local goal along the plan.
 """
@@ -33,7 +34,8 @@ from tqdm import tqdm
 
 from agents.mappers import MAPPER_REGISTRY, MAPPERS, make_mapper
 from agents.navigator import POSE_ESTIMATORS, NavigatorConfig, navigator_config
-from experiments.pointnav_runner import FOLLOWER, PPO_AGENT, RunSpec, run_tasks, sensors_for
+from experiments.pointnav_runner import (FOLLOWER, PPO_AGENT, RunSpec, agent_fingerprint,
+                                         run_tasks, sensors_for)
 from experiments.pointnav_stats import bootstrap_ci, paired_comparisons
 from indolayout.precision import cpu_description, resolve_precision
 from experiments.report import markdown_table, write_csv, write_table
@@ -310,11 +312,20 @@ def main(argv: list[str] | None = None) -> int:
                               "pose_estimator": cfg.pose_estimator,
                               "odometry_noise": cfg.odometry_noise},
                    ppo_deterministic=cfg.ppo_deterministic, precision=cfg.precision)
+    fingerprints = {a: agent_fingerprint(a, spec) for a in agents}
     records = {a: [] if cfg.fresh else read_records(out / f"episodes_{a}.jsonl")
                for a in agents}
-    if cfg.fresh:
-        for a in agents:
-            (out / f"episodes_{a}.jsonl").unlink(missing_ok=True)
+    for a in agents:  # resume only records made with these weights and settings
+        kept = [r for r in records[a] if r.get("fingerprint") == fingerprints[a]]
+        if len(kept) < len(records[a]):
+            print(f"note: {len(records[a]) - len(kept)} recorded {a} episodes were made with "
+                  "other weights or settings; running them again", file=sys.stderr)
+        if cfg.fresh or len(kept) < len(records[a]):
+            path = out / f"episodes_{a}.jsonl"
+            path.unlink(missing_ok=True)
+            if kept:
+                path.write_text("".join(json.dumps(r, default=float) + "\n" for r in kept))
+        records[a] = kept
     done = {(r["agent"], r["episode_id"]) for rs in records.values() for r in rs}
     tasks = [(a, e.to_dict(), i < cfg.video) for a in agents for i, e in enumerate(episodes)
              if (a, e.episode_id) not in done]
@@ -327,6 +338,7 @@ def main(argv: list[str] | None = None) -> int:
                     desc=f"{a[:14]:>14} episodes", dynamic_ncols=True, leave=True)
             for i, a in enumerate(agents)}
     for rec in run_tasks(tasks, spec, cfg.workers):
+        rec["fingerprint"] = fingerprints[rec["agent"]]
         records[rec["agent"]].append(rec)
         with (out / f"episodes_{rec['agent']}.jsonl").open("a") as f:
             f.write(json.dumps(rec, default=float) + "\n")

@@ -3,6 +3,8 @@ per-episode records, and a pool of worker processes that each keep their env and
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import multiprocessing as mp
 import os
@@ -68,6 +70,47 @@ class RunSpec:
     navigator: dict[str, Any] = field(default_factory=dict)  # NavigatorConfig overrides
     ppo_deterministic: bool = False                          # the PPO agent's argmax actions
     precision: str = "auto"                                  # learned mappers' autocast
+
+
+def _file_sha256(path: str | Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def agent_weights(name: str, checkpoints: dict[str, str]) -> dict[str, str]:
+    """``{role: sha256}`` of every weights file agent ``name`` loads: its learned mapper
+    (the ``--checkpoint`` override or the shipped file), the learned local policy, the PPO
+    policy. Empty for agents without trained parts (follower, oracle, depth)."""
+    from agents.e2e import SHIPPED_E2E  # noqa: PLC0415
+    from agents.learned_policy import SHIPPED  # noqa: PLC0415
+    from indolayout.weights import shipped_path  # noqa: PLC0415
+
+    if name == FOLLOWER:
+        return {}
+    if name == PPO_AGENT:
+        return {"ppo": _file_sha256(checkpoints.get(PPO_AGENT) or SHIPPED_E2E)}
+    mapper, _, policy = name.partition("@")
+    out = {}
+    if mapper.endswith(".pt"):
+        out["mapper"] = _file_sha256(mapper)
+    elif mapper in LEARNED:
+        out["mapper"] = _file_sha256(checkpoints.get(mapper) or shipped_path(mapper))
+    if policy == "learned":
+        out["local_policy"] = _file_sha256(checkpoints.get("local_policy") or SHIPPED)
+    return out
+
+
+def agent_fingerprint(name: str, spec: RunSpec) -> str:
+    """A short hash of everything that decides agent ``name``'s episode records apart from
+    the episode itself: its weights' sha256, the env settings, the navigator overrides, the
+    step limit, the seed and the precision. A resumed run reuses only records carrying the
+    same fingerprint (the code version is recorded in the results, not hashed: a commit
+    must not invalidate every run)."""
+    env = {k: v for k, v in spec.env_kwargs.items() if k != "episodes"}
+    blob = {"agent": name, "weights": agent_weights(name, spec.checkpoints), "env": env,
+            "navigator": {} if name in (FOLLOWER, PPO_AGENT) else spec.navigator, "max_steps": spec.max_steps, "seed": spec.seed,
+            "precision": spec.precision, "ppo_deterministic": spec.ppo_deterministic}
+    text = json.dumps(blob, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def sensors_for(mappers: list[str], depth: bool = False) -> list[str]:

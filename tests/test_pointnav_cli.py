@@ -29,6 +29,35 @@ def test_smoke_one_episode_per_difficulty_then_resume(tmp_path):
     # rerunning skips what is recorded: nothing is appended
     assert pointnav.main(args) == 0
     assert len((out / "episodes_oracle.jsonl").read_text().splitlines()) == 3
+    # a record made with other weights or settings (another fingerprint) is run again
+    lines = (out / "episodes_oracle.jsonl").read_text().splitlines()
+    stale = json.loads(lines[0])
+    stale["fingerprint"], stale["steps"] = "other-weights", -1
+    (out / "episodes_oracle.jsonl").write_text("\n".join([json.dumps(stale)] + lines[1:]) + "\n")
+    assert pointnav.main(args) == 0
+    again = [json.loads(x) for x in (out / "episodes_oracle.jsonl").read_text().splitlines()]
+    assert len(again) == 3 and len({r["fingerprint"] for r in again}) == 1
+    assert sorted(r["episode_id"] for r in again) == sorted(r["episode_id"] for r in recs)
+    assert all(r["steps"] >= 0 for r in again)
+
+
+def test_fingerprint_follows_weights_and_settings(tmp_path):
+    from experiments.pointnav_runner import RunSpec, agent_fingerprint
+
+    a, b = tmp_path / "a.pt", tmp_path / "b.pt"
+    a.write_bytes(b"weights a")
+    b.write_bytes(b"weights b")
+    spec = RunSpec({"split": "val", "actuation_noise": 0.0}, {"indolayout": str(a)}, 0, 500)
+    base = agent_fingerprint("indolayout", spec)
+    assert agent_fingerprint("indolayout", spec) == base  # deterministic
+    assert agent_fingerprint("indolayout", RunSpec(spec.env_kwargs, {"indolayout": str(b)},
+                                                   0, 500)) != base
+    assert agent_fingerprint("indolayout", RunSpec({"split": "val", "actuation_noise": 1.0},
+                                                   spec.checkpoints, 0, 500)) != base
+    nav = RunSpec(spec.env_kwargs, spec.checkpoints, 0, 500, navigator={"stuck_collisions": 9})
+    assert agent_fingerprint("indolayout", nav) != base
+    # the follower has no navigator: its records survive a navigator change
+    assert agent_fingerprint("follower", nav) == agent_fingerprint("follower", spec)
 
 
 def test_a_failing_episode_is_recorded_with_its_reason(tmp_path):
