@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.local_policy import PolicyContext
 from pointnav_env.actions import previous_action_one_hot
 from pointnav_env.waypoint_env import CROP, TO_POINTNAV, blocked_crop, goal_features
 
@@ -38,23 +39,23 @@ def shipped_info() -> dict[str, Any]:
 
 
 class LearnedLocalPolicy:
-    """``act(pose, local_goal, context)`` with a PPO policy; ``context`` carries the
-    navigator's state, grid and planner (:meth:`agents.navigator.Navigator._policy_context`)."""
+    """``act(pose, local_goal, context)`` with a PPO policy; ``context`` is the navigator's
+    :class:`agents.local_policy.PolicyContext` (its blocked cells around the agent and the
+    last action), the same inputs the waypoint env trains on."""
 
     def __init__(self, path: str | Path | None = None, deterministic: bool = True) -> None:
         self.model = load_policy_model(path)
         self.deterministic = deterministic
 
-    def observation(self, pose: np.ndarray, local_goal: np.ndarray, context: dict[str, Any]
+    def observation(self, pose: np.ndarray, local_goal: np.ndarray, context: PolicyContext
                     ) -> dict[str, np.ndarray]:
-        state, planner = context["state"], context["planner"]
-        blocked, sub = planner.blocked_around(state, pose[:2], CROP)
-        prev = previous_action_one_hot(state.last_action)
+        blocked, sub = context.blocked_window(pose[:2], CROP)
+        prev = previous_action_one_hot(context.last_action)
         return {"map": blocked_crop(blocked, sub, tuple(float(v) for v in pose)),
                 "goal": goal_features(tuple(float(v) for v in pose), local_goal),
                 "prev_action": prev}
 
-    def act(self, pose: np.ndarray, local_goal: np.ndarray, context: dict[str, Any]) -> int:
+    def act(self, pose: np.ndarray, local_goal: np.ndarray, context: PolicyContext) -> int:
         action, _ = self.model.predict(self.observation(pose, local_goal, context),
                                        deterministic=self.deterministic)
         return TO_POINTNAV[int(action)]

@@ -38,7 +38,7 @@ import numpy as np
 
 from agents.global_map import GlobalMapConfig, global_grid, probs_to_channels, register
 from agents.local_policy import (MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, HeuristicLocalPolicy,
-                                 LocalPolicy, heading_error)
+                                 LocalPolicy, PolicyContext, heading_error)
 from agents.mappers import Mapper
 from agents.planner import PlanConfig, Planner
 from agents.depth_odometry import DepthOdometry, DepthOdometryConfig
@@ -201,8 +201,11 @@ class Navigator:
         st.steps_since_plan += 1
         return self.local_policy.act(pose, st.local_goal, self._policy_context())
 
-    def _policy_context(self) -> dict:
-        return {"state": self.state, "grid": self.grid, "planner": self.planner}
+    def _policy_context(self) -> PolicyContext:
+        state, planner = self.state, self.planner
+        return PolicyContext(last_action=state.last_action,
+                             blocked_window=lambda xy, half: planner.blocked_around(state, xy,
+                                                                                    half))
 
     # --- map ----------------------------------------------------------------------------
     def _estimate_pose(self, sensed: np.ndarray, local: np.ndarray,

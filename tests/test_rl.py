@@ -144,3 +144,36 @@ def test_end_to_end_stop_rule_and_wrapper():
     _, _, term, _, info = env.step(0)
     assert not term and info["distance_to_goal"] > 0.2        # far from the goal: a motion
     env.close()
+
+
+def test_served_local_policy_sees_what_the_waypoint_env_trains_on(waypoint_env):
+    """Train/serve parity: the navigator's PolicyContext (a window of its blocked cells and
+    its last action) gives the learned local policy the waypoint env's observation of the
+    same blocked map, pose, goal and previous action."""
+    from agents.learned_policy import LearnedLocalPolicy
+    from agents.local_policy import PolicyContext
+    from pointnav_env.actions import Action
+    from pointnav_env.conventions import GridSpec
+
+    env = waypoint_env
+    env.reset(seed=3)
+    env.step(1)  # a turn: the previous action is TURN_LEFT
+    trained = env._obs()
+    blocked, grid = env.blocked[env._k], env.navmaps[env._k].grid
+
+    def window(xy: np.ndarray, h: int):
+        r, c = grid.world_to_cell(np.asarray(xy))
+        lo_r, lo_c = max(r - h, 0), max(c - h, 0)
+        sub = blocked[lo_r:r + h + 1, lo_c:c + h + 1]
+        return sub, GridSpec(x_min=grid.x_min + lo_c * grid.resolution,
+                             y_max=grid.y_max - lo_r * grid.resolution,
+                             resolution=grid.resolution, shape=sub.shape)
+
+    policy = LearnedLocalPolicy.__new__(LearnedLocalPolicy)  # observation() needs no model
+    served = policy.observation(np.array(env.pose), env.goal,
+                                PolicyContext(Action.TURN_LEFT, window))
+    assert served.keys() == trained.keys()
+    np.testing.assert_allclose(served["goal"], trained["goal"], atol=1e-6)
+    np.testing.assert_array_equal(served["prev_action"], trained["prev_action"])
+    assert trained["prev_action"][1] == 1.0  # TURN_LEFT is MOVES[1]
+    np.testing.assert_array_equal(served["map"], trained["map"])
