@@ -12,8 +12,8 @@ episodes for every agent). The shortest-path follower is the top row (``--no-fol
 it). Per agent and difficulty: success, SPL, SoftSPL and time (steps); written as markdown,
 CSV and JSON with the resolved config, and every episode as a line of
 ``episodes_<agent>.jsonl``. Rerunning the same command skips the episodes already recorded
-with the same weights (sha256) and settings, and reruns the others (``--fresh`` starts
-over). One failing episode is recorded as failed with its reason.
+with the same weights (sha256) and settings, and reruns the others and those that ended in
+an error (``--fresh`` starts over). One failing episode is recorded as failed with its reason.
 ``--noise`` scales LoCoBot actuation and odometry noise (``--odometry-noise`` sets the pose
 sensor's part alone); ``--local-goal-distance`` moves the local goal along the plan.
 """
@@ -315,11 +315,13 @@ def main(argv: list[str] | None = None) -> int:
     fingerprints = {a: agent_fingerprint(a, spec) for a in agents}
     records = {a: [] if cfg.fresh else read_records(out / f"episodes_{a}.jsonl")
                for a in agents}
-    for a in agents:  # resume only records made with these weights and settings
-        kept = [r for r in records[a] if r.get("fingerprint") == fingerprints[a]]
+    for a in agents:  # resume only finished records made with these weights and settings
+        kept = [r for r in records[a]
+                if r.get("fingerprint") == fingerprints[a] and r.get("error") is None]
         if len(kept) < len(records[a]):
-            print(f"note: {len(records[a]) - len(kept)} recorded {a} episodes were made with "
-                  "other weights or settings; running them again", file=sys.stderr)
+            print(f"note: {len(records[a]) - len(kept)} recorded {a} episodes failed with an "
+                  "error or were made with other weights or settings; running them again",
+                  file=sys.stderr)
         if cfg.fresh or len(kept) < len(records[a]):
             path = out / f"episodes_{a}.jsonl"
             path.unlink(missing_ok=True)

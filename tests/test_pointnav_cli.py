@@ -33,10 +33,13 @@ def test_smoke_one_episode_per_difficulty_then_resume(tmp_path):
     lines = (out / "episodes_oracle.jsonl").read_text().splitlines()
     stale = json.loads(lines[0])
     stale["fingerprint"], stale["steps"] = "other-weights", -1
-    (out / "episodes_oracle.jsonl").write_text("\n".join([json.dumps(stale)] + lines[1:]) + "\n")
+    crashed = {**json.loads(lines[1]), "error": "ImportError: a crash", "steps": -1}
+    (out / "episodes_oracle.jsonl").write_text(
+        "\n".join([json.dumps(stale), json.dumps(crashed)] + lines[2:]) + "\n")
     assert pointnav.main(args) == 0
     again = [json.loads(x) for x in (out / "episodes_oracle.jsonl").read_text().splitlines()]
     assert len(again) == 3 and len({r["fingerprint"] for r in again}) == 1
+    assert all(r["error"] is None for r in again)
     assert sorted(r["episode_id"] for r in again) == sorted(r["episode_id"] for r in recs)
     assert all(r["steps"] >= 0 for r in again)
 
