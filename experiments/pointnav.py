@@ -33,6 +33,8 @@ import numpy as np
 from tqdm import tqdm
 
 from agents.mappers import MAPPER_REGISTRY, MAPPERS, make_mapper
+from indolayout.models import get_spec
+from indolayout.weights import read_manifest
 from agents.navigator import POSE_ESTIMATORS, NavigatorConfig, navigator_config
 from experiments.pointnav_runner import (FOLLOWER, PPO_AGENT, RunSpec, agent_fingerprint,
                                          run_tasks, sensors_for)
@@ -46,7 +48,8 @@ from pointnav_env.shipped_episodes import shipped_episode_file
 DIFFICULTIES = ("easy", "medium", "hard")
 LABELS = {FOLLOWER: "shortest-path follower", PPO_AGENT: "end-to-end PPO (RGB)",
           **{name: entry.label for name, entry in MAPPER_REGISTRY.items()}}
-ALL_ORDER = ("oracle", "depth", "ans", "occant", "indolayout", "occant_rgbd")  # table rows
+ALL_ORDER = ("oracle", "depth", "depth_rgb", "ans", "occant", "indolayout",
+             "occant_rgbd")  # table rows
 
 
 @dataclass
@@ -74,6 +77,17 @@ class PointNavConfig:
     checkpoints: dict[str, str] = field(default_factory=dict)
     out: str = ""
     fresh: bool = False
+
+
+def full_comparison_mappers(checkpoints: list[str]) -> tuple[list[str], list[str]]:
+    """(mappers of ``--mapper all`` in table order, learned mappers left out of it because
+    they have neither shipped weights nor a ``--checkpoint NAME=PATH``)."""
+    every = [*ALL_ORDER, *(m for m in MAPPERS if m not in ALL_ORDER)]
+    shipped = read_manifest()
+    given = {c.partition("=")[0] for c in checkpoints}
+    left_out = [m for m in every
+                if MAPPER_REGISTRY[m].learned and m not in shipped and m not in given]
+    return [m for m in every if m not in left_out], left_out
 
 
 def parse(argv: list[str] | None) -> PointNavConfig:
@@ -133,7 +147,11 @@ def parse(argv: list[str] | None) -> PointNavConfig:
     mappers = a.mapper if a.mapper is not None else ([] if a.agent else ["indolayout"])
     full = "all" in mappers
     if full:
-        mappers = [*ALL_ORDER, *(m for m in MAPPERS if m not in ALL_ORDER)]
+        mappers, unshipped = full_comparison_mappers(a.checkpoint)
+        for m in unshipped:
+            print(f"note: {m} has no shipped weights; left out of --mapper all (train it with "
+                  f"`python -m {get_spec(m).trainer}`, or pass --checkpoint {m}=PATH)",
+                  file=sys.stderr)
     if a.num_scenes is None:
         a.num_scenes = 20 if full else 10
     if a.episodes_per_difficulty is None:

@@ -86,6 +86,9 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.model not in MODELS:
             raise ValueError(f"unknown model {self.model!r}; valid models: {', '.join(MODELS)}")
+        if MODELS[self.model].trainer != "experiments.train_mapper":
+            raise ValueError(f"{self.model!r} is not trained on layouts; train it with "
+                             f"`python -m {MODELS[self.model].trainer}`")
         if not MODELS[self.model].tokens and not (self.attention and self.discriminator
                                                and self.boundary):
             raise ValueError("the ablation switches (no attention / discriminator / boundary) "

@@ -66,7 +66,9 @@ def load_mapper(name: str, device: str | torch.device = "cpu", folder: Path = WE
                 ) -> torch.nn.Module:
     """The shipped model ``name`` (``indolayout``, ``ans``, ``occant``, ``occant_rgbd``) in
     eval mode on ``device``."""
-    model, _ = resolve_checkpoint(name, expect=name, folder=folder)
+    model, blob = resolve_checkpoint(name, folder=folder)
+    if name != blob["class"] and not name.startswith(blob["class"] + "_"):
+        raise CheckpointError(f"shipped weights {name!r} hold a {blob['class']!r} model")
     return model.to(device)
 
 
@@ -76,10 +78,12 @@ def ship(best: str | Path, name: str, command: str, val_metrics: dict[str, Any] 
     ``precision`` (int8 weights by default: the four mappers fit in ~65 MB) and record it in
     the manifest; returns the manifest entry."""
     model, blob = load_checkpoint(best)
-    if blob["class"] != name:
-        raise CheckpointError(f"{best} holds a {blob['class']!r} model; ship it as that name")
+    if name != blob["class"] and not name.startswith(blob["class"] + "_"):
+        raise CheckpointError(f"{best} holds a {blob['class']!r} model; ship it as that name "
+                              f"(or a variant of it, {blob['class']}_<variant>)")
     meta = blob["meta"]
-    path = save_checkpoint(folder / f"{name}.pt", name, model, meta=meta, precision=precision)
+    path = save_checkpoint(folder / f"{name}.pt", blob["class"], model, meta=meta,
+                           precision=precision)
     entry = {"file": path.name, "sha256": _sha256(path), "precision": precision,
              "megabytes": round(path.stat().st_size / 2 ** 20, 2), "command": command,
              "train_config": meta.get("train_config"), "dataset_hash": meta.get("dataset_hash"),

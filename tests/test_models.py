@@ -30,7 +30,7 @@ def test_shapes_and_ranges(name, size):
     m = build_model(name, input_size=size).eval()
     with torch.no_grad():
         y = _forward(name, m, torch.rand(2, 3, size, size))
-    channels = 3 if name == "indolayout" else 2
+    channels = 3 if MODELS[name].three_class else 2
     assert y.shape == (2, channels, 128, 128) and torch.isfinite(y).all()
     if channels == 2:
         classes = two_channel_to_classes(y)

@@ -122,3 +122,15 @@ def test_noise_and_local_goal_flags_reach_the_env_and_the_navigator():
     assert nav.config.measure_mapper is False
     with pytest.raises(ValueError, match="nested settings: map, plan"):
         build_agent("oracle", RunSpec({}, {}, 0, 10, navigator={"nope.x": 1}))
+
+
+def test_the_full_comparison_leaves_out_mappers_without_weights(monkeypatch):
+    from experiments import pointnav as pn
+
+    monkeypatch.setattr(pn, "read_manifest", lambda: {"indolayout": {}, "ans": {}})
+    mappers, left_out = pn.full_comparison_mappers([])
+    assert "indolayout" in mappers and "oracle" in mappers and "depth" in mappers
+    assert "occant" in left_out and "occant" not in mappers
+    mappers, left_out = pn.full_comparison_mappers(["occant=runs/x/best.pt"])
+    assert "occant" in mappers and "occant" not in left_out
+    assert mappers.index("oracle") < mappers.index("ans") < mappers.index("indolayout")

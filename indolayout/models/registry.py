@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from indolayout.models.depth_net import DepthRGB, DepthRGBConfig
 from indolayout.models.baselines import ANSRGB, ANSConfig, OccAnt, OccAntConfig
 from indolayout.models.indolayout_net import IndoLayout, IndoLayoutConfig
 
@@ -30,6 +31,9 @@ class ModelSpec:
         discriminator); otherwise two-channel BCE.
     aux_visible: its projection branch is also supervised against the visible map (OccAnt).
     tokens: it has IndoLayout's attention switch and token grid.
+    trainer: the command that trains it: ``experiments.train_mapper`` (layout losses) for
+        the layout models, ``experiments.train_depth`` (depth losses) for ``depth_rgb``,
+        whose layout is the projection of its predicted depth.
     """
 
     name: str
@@ -43,6 +47,7 @@ class ModelSpec:
     adversarial: bool = False
     aux_visible: bool = False
     tokens: bool = False
+    trainer: str = "experiments.train_mapper"
 
 
 MODELS: dict[str, ModelSpec] = {s.name: s for s in (
@@ -52,6 +57,8 @@ MODELS: dict[str, ModelSpec] = {s.name: s for s in (
     ModelSpec("occant", "OccAnt RGB", OccAnt, OccAntConfig, aux_visible=True),
     ModelSpec("occant_rgbd", "OccAnt RGBD (uses depth)", OccAnt, OccAntConfig,
               fixed_config={"use_depth": True}, needs_depth=True),
+    ModelSpec("depth_rgb", "depth from RGB, projected", DepthRGB, DepthRGBConfig,
+              target="visible", three_class=True, trainer="experiments.train_depth"),
 )}
 
 
