@@ -33,7 +33,7 @@ from indolayout.models import MODELS as MODEL_SPECS
 from indolayout.weights import shipped_path
 from pointnav_env.provenance import write_json
 
-MODELS = ("ans", "occant", "indolayout", "occant_rgbd")  # the table's row order
+MODELS = ("ans", "occant", "indolayout", "occant_rgbd", "depth_rgb")  # the table's row order
 LABELS = {name: spec.label for name, spec in MODEL_SPECS.items()}
 VAL_SPLITS = ("main/val", "small/val", "large/val", "shifted/val", "nav/val")
 ABLATION = (("base", "ablation_base"), ("+ boundary loss", "ablation_boundary"),
@@ -202,6 +202,21 @@ TABLES = {"comparison": comparison, "ablation": ablation, "amodal": amodal, "tim
           "qualitative": qualitative}
 
 
+def available_models(a: argparse.Namespace) -> list[str]:
+    """The table's models that have weights (--checkpoint, else DIR/<name>/best.pt with
+    --runs, else shipped); a note names the others. Raises when none has."""
+    from indolayout.weights import read_manifest  # noqa: PLC0415
+
+    explicit = {kv.split("=", 1)[0] for kv in a.checkpoint}
+    have = [m for m in MODELS if m in explicit or (
+        (Path(a.runs) / m / "best.pt").exists() if a.runs else m in read_manifest())]
+    missing = [m for m in MODELS if m not in have]
+    if missing:
+        print(f"note: no weights for {', '.join(missing)}; left out of the tables (train them, "
+              "or pass --checkpoint NAME=PATH)", file=sys.stderr)
+    return have
+
+
 def parse(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--table", action="append", choices=[*TABLES, "all"], default=None)
@@ -209,7 +224,9 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--out", default="results/layout")
     p.add_argument("--runs", default=None, help="use DIR/<name>/best.pt instead of shipped weights")
     p.add_argument("--checkpoint", action="append", default=[], metavar="NAME=PATH")
-    p.add_argument("--models", default=",".join(MODELS))
+    p.add_argument("--models", default=None,
+                   help=f"comma-separated (default: those of {','.join(MODELS)} with weights: "
+                        "shipped, --checkpoint or --runs)")
     p.add_argument("--splits", default=",".join(VAL_SPLITS))
     p.add_argument("--max-samples", type=int, default=None, help="cap per split (spread evenly)")
     p.add_argument("--batch-size", type=int, default=32)
@@ -217,7 +234,7 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--repeats", type=int, default=30, help="timing rounds")
     p.add_argument("--num", type=int, default=6, help="qualitative samples")
     a = p.parse_args(argv)
-    a.models = a.models.split(",")
+    a.models = a.models.split(",") if a.models else available_models(a)
     a.splits = a.splits.split(",")
     a.sizes = [int(s) for s in a.sizes.split(",")]
     return a
@@ -225,6 +242,11 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     a = parse(argv)
+    if not a.models:
+        print(f"error: none of {', '.join(MODELS)} has weights here (shipped, --runs DIR or "
+              "--checkpoint NAME=PATH); train them with `python -m experiments.train_suite`",
+              file=sys.stderr)
+        return 2
     tables = a.table or ["all"]
     if "all" in tables:
         tables = list(TABLES)

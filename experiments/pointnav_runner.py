@@ -179,8 +179,10 @@ def run_episode(env, agent, episode: PointNavEpisode, max_steps: int,
 _WORKER: dict[str, Any] = {}
 
 
-def _init_worker(spec: RunSpec, threads: int) -> None:
+def _init_worker(spec: RunSpec, threads: int, raster_threads: int | None = None) -> None:
     os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+    if raster_threads is not None:  # before the worker's GL context exists
+        os.environ["LP_NUM_THREADS"] = str(raster_threads)
     import torch  # noqa: PLC0415
 
     torch.set_num_threads(threads)
@@ -271,5 +273,9 @@ def run_tasks(tasks: list[tuple[str, dict[str, Any], bool]], spec: RunSpec, work
             yield play(t)
         return
     ctx = mp.get_context("spawn")  # GL contexts do not survive fork
-    with ctx.Pool(workers, initializer=_init_worker, initargs=(spec, threads)) as pool:
+    # Mesa's llvmpipe rasterises with one thread per core by default: several worker
+    # processes on few cores oversubscribe the machine, so each gets its share of the cores,
+    # as for torch (unless LP_NUM_THREADS is set already)
+    raster = None if "LP_NUM_THREADS" in os.environ else threads
+    with ctx.Pool(workers, initializer=_init_worker, initargs=(spec, threads, raster)) as pool:
         yield from pool.imap_unordered(play, tasks)

@@ -75,8 +75,11 @@ def self_supervised_loss(model: torch.nn.Module, batch: dict[str, torch.Tensor],
     hfov = model.config.hfov_deg
     disp = model.disparity(batch["target"])
     depth = model.disparity_to_depth(disp)
-    warped, valid = warp(batch["source"], depth, batch["relative"], hfov)
-    photo = masked_mean(photometric_error(warped, batch["target"]), batch["keypoints"] & valid)
+    # every keypoint counts, also those the predicted depth sends out of the source view
+    # (sampled at the border): excluding them lets the network hide hard pixels by
+    # predicting them too near (measured: the median depth collapsed to 0.5 m against 1.7)
+    warped, _ = warp(batch["source"], depth, batch["relative"], hfov)
+    photo = masked_mean(photometric_error(warped, batch["target"]), batch["keypoints"])
     smooth = edge_aware_smoothness(disp, batch["target"])
     points = backproject(depth, hfov)
     rays = points / points[:, 2:3]
