@@ -204,6 +204,9 @@ def test_interrupted_training_resumes_exactly(toy_layout_root, tmp_path, monkeyp
     monkeypatch.setattr(depth_train, "self_supervised_loss", real)
     resumed = depth_train.train_depth(cfg, progress=False)
     assert resumed["steps"] == whole["steps"] == 3
+    steps = [json.loads(x)["step"]
+             for x in (tmp_path / "cut" / "log.jsonl").read_text().splitlines()]
+    assert steps == [1, 2, 3]  # the crashed step is logged once, by the resumed run
     a = unpack_state(read_checkpoint(tmp_path / "whole" / "last.pt"))
     b = unpack_state(read_checkpoint(tmp_path / "cut" / "last.pt"))
     for k in a:

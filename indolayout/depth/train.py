@@ -169,6 +169,11 @@ def train_depth(cfg: DepthTrainConfig, progress: bool = True) -> dict[str, Any]:
                         encoder_pretrained=cfg.encoder_pretrained)
     optimizer = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     step, seconds = _resume(out, cfg, model, optimizer)
+    log_path = out / "log.jsonl"
+    if log_path.exists():  # drop what was logged after the checkpoint: those steps rerun
+        kept = [x for x in log_path.read_text().splitlines()
+                if x.strip() and json.loads(x)["step"] <= step]
+        log_path.write_text("".join(x + "\n" for x in kept))
     if step:
         print(f"resuming {out} at step {step}")
     loss_fn = self_supervised_loss if cfg.mode == "self" else supervised_loss
@@ -180,7 +185,7 @@ def train_depth(cfg: DepthTrainConfig, progress: bool = True) -> dict[str, Any]:
     last_save, t_start = time.monotonic(), time.monotonic() - seconds
     bar = tqdm(total=cfg.max_steps, initial=step, desc=f"depth ({cfg.mode})",
                disable=not progress, dynamic_ncols=True)
-    log = (out / "log.jsonl").open("a")
+    log = log_path.open("a")
     metrics: dict[str, Any] = {}
     while step < cfg.max_steps:
         epoch, offset = divmod(step, per_epoch)
