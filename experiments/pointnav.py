@@ -12,8 +12,8 @@ episodes for every agent). The shortest-path follower is the top row (``--no-fol
 it). Per agent and difficulty: success, SPL, SoftSPL and time (steps); written as markdown,
 CSV and JSON with the resolved config, and every episode as a line of
 ``episodes_<agent>.jsonl``. Rerunning the same command skips the episodes already recorded
-with the same weights (sha256) and settings, and reruns the others (``--fresh`` starts
-over). One failing episode is recorded as failed with its reason.
+with the same weights (sha256) and settings, and reruns the others and those that ended in
+an error (``--fresh`` starts over). One failing episode is recorded as failed with its reason.
 ``--noise`` scales LoCoBot actuation and odometry noise (``--odometry-noise`` sets the pose
 sensor's part alone); ``--local-goal-distance`` moves the local goal along the plan.
 """
@@ -33,6 +33,8 @@ import numpy as np
 from tqdm import tqdm
 
 from agents.mappers import MAPPER_REGISTRY, MAPPERS, make_mapper
+from indolayout.models import get_spec
+from indolayout.weights import read_manifest
 from agents.navigator import POSE_ESTIMATORS, NavigatorConfig, navigator_config
 from experiments.pointnav_runner import (FOLLOWER, PPO_AGENT, RunSpec, agent_fingerprint,
                                          run_tasks, sensors_for)
@@ -46,7 +48,8 @@ from pointnav_env.shipped_episodes import shipped_episode_file
 DIFFICULTIES = ("easy", "medium", "hard")
 LABELS = {FOLLOWER: "shortest-path follower", PPO_AGENT: "end-to-end PPO (RGB)",
           **{name: entry.label for name, entry in MAPPER_REGISTRY.items()}}
-ALL_ORDER = ("oracle", "depth", "ans", "occant", "indolayout", "occant_rgbd")  # table rows
+ALL_ORDER = ("oracle", "depth", "depth_rgb", "ans", "occant", "indolayout",
+             "occant_rgbd")  # table rows
 
 
 @dataclass
@@ -74,6 +77,17 @@ class PointNavConfig:
     checkpoints: dict[str, str] = field(default_factory=dict)
     out: str = ""
     fresh: bool = False
+
+
+def full_comparison_mappers(checkpoints: list[str]) -> tuple[list[str], list[str]]:
+    """(mappers of ``--mapper all`` in table order, learned mappers left out of it because
+    they have neither shipped weights nor a ``--checkpoint NAME=PATH``)."""
+    every = [*ALL_ORDER, *(m for m in MAPPERS if m not in ALL_ORDER)]
+    shipped = read_manifest()
+    given = {c.partition("=")[0] for c in checkpoints}
+    left_out = [m for m in every
+                if MAPPER_REGISTRY[m].learned and m not in shipped and m not in given]
+    return [m for m in every if m not in left_out], left_out
 
 
 def parse(argv: list[str] | None) -> PointNavConfig:
@@ -133,7 +147,11 @@ def parse(argv: list[str] | None) -> PointNavConfig:
     mappers = a.mapper if a.mapper is not None else ([] if a.agent else ["indolayout"])
     full = "all" in mappers
     if full:
-        mappers = [*ALL_ORDER, *(m for m in MAPPERS if m not in ALL_ORDER)]
+        mappers, unshipped = full_comparison_mappers(a.checkpoint)
+        for m in unshipped:
+            print(f"note: {m} has no shipped weights; left out of --mapper all (train it with "
+                  f"`python -m {get_spec(m).trainer}`, or pass --checkpoint {m}=PATH)",
+                  file=sys.stderr)
     if a.num_scenes is None:
         a.num_scenes = 20 if full else 10
     if a.episodes_per_difficulty is None:
@@ -315,11 +333,13 @@ def main(argv: list[str] | None = None) -> int:
     fingerprints = {a: agent_fingerprint(a, spec) for a in agents}
     records = {a: [] if cfg.fresh else read_records(out / f"episodes_{a}.jsonl")
                for a in agents}
-    for a in agents:  # resume only records made with these weights and settings
-        kept = [r for r in records[a] if r.get("fingerprint") == fingerprints[a]]
+    for a in agents:  # resume only finished records made with these weights and settings
+        kept = [r for r in records[a]
+                if r.get("fingerprint") == fingerprints[a] and r.get("error") is None]
         if len(kept) < len(records[a]):
-            print(f"note: {len(records[a]) - len(kept)} recorded {a} episodes were made with "
-                  "other weights or settings; running them again", file=sys.stderr)
+            print(f"note: {len(records[a]) - len(kept)} recorded {a} episodes failed with an "
+                  "error or were made with other weights or settings; running them again",
+                  file=sys.stderr)
         if cfg.fresh or len(kept) < len(records[a]):
             path = out / f"episodes_{a}.jsonl"
             path.unlink(missing_ok=True)

@@ -33,10 +33,13 @@ def test_smoke_one_episode_per_difficulty_then_resume(tmp_path):
     lines = (out / "episodes_oracle.jsonl").read_text().splitlines()
     stale = json.loads(lines[0])
     stale["fingerprint"], stale["steps"] = "other-weights", -1
-    (out / "episodes_oracle.jsonl").write_text("\n".join([json.dumps(stale)] + lines[1:]) + "\n")
+    crashed = {**json.loads(lines[1]), "error": "ImportError: a crash", "steps": -1}
+    (out / "episodes_oracle.jsonl").write_text(
+        "\n".join([json.dumps(stale), json.dumps(crashed)] + lines[2:]) + "\n")
     assert pointnav.main(args) == 0
     again = [json.loads(x) for x in (out / "episodes_oracle.jsonl").read_text().splitlines()]
     assert len(again) == 3 and len({r["fingerprint"] for r in again}) == 1
+    assert all(r["error"] is None for r in again)
     assert sorted(r["episode_id"] for r in again) == sorted(r["episode_id"] for r in recs)
     assert all(r["steps"] >= 0 for r in again)
 
@@ -119,3 +122,15 @@ def test_noise_and_local_goal_flags_reach_the_env_and_the_navigator():
     assert nav.config.measure_mapper is False
     with pytest.raises(ValueError, match="nested settings: map, plan"):
         build_agent("oracle", RunSpec({}, {}, 0, 10, navigator={"nope.x": 1}))
+
+
+def test_the_full_comparison_leaves_out_mappers_without_weights(monkeypatch):
+    from experiments import pointnav as pn
+
+    monkeypatch.setattr(pn, "read_manifest", lambda: {"indolayout": {}, "ans": {}})
+    mappers, left_out = pn.full_comparison_mappers([])
+    assert "indolayout" in mappers and "oracle" in mappers and "depth" in mappers
+    assert "occant" in left_out and "occant" not in mappers
+    mappers, left_out = pn.full_comparison_mappers(["occant=runs/x/best.pt"])
+    assert "occant" in mappers and "occant" not in left_out
+    assert mappers.index("oracle") < mappers.index("ans") < mappers.index("indolayout")
