@@ -156,6 +156,7 @@ def _toy_config(root, out, mode="self", **kw):
     return DepthTrainConfig(**{**base, **kw})
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", ["self", "supervised"])
 def test_training_runs_and_ships(toy_layout_root, tmp_path, mode):
     from dataclasses import replace
@@ -182,6 +183,7 @@ def test_training_runs_and_ships(toy_layout_root, tmp_path, mode):
         weights.ship(tmp_path / mode / "last.pt", "indolayout", "cmd", folder=folder)
 
 
+@pytest.mark.slow
 def test_interrupted_training_resumes_exactly(toy_layout_root, tmp_path, monkeypatch):
     from indolayout.checkpoints import read_checkpoint, unpack_state
     from indolayout.depth import train as depth_train
