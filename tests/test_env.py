@@ -208,6 +208,7 @@ def test_observation_shapes_and_render():
     env.close()  # idempotent
 
 
+@pytest.mark.slow
 def test_vector_envs():
     # picklable env_fns and 'spawn': this test process has already started OpenGL, and Mesa
     # cannot start it again in a forked child (render.FORK_HELP)

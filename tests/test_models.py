@@ -131,6 +131,7 @@ def test_dilated_resnet_keeps_the_parameters():
     assert [f.shape[-1] for f in feats] == [32, 16, 8, 8] and dilated.strides == (4, 8, 16, 16)
 
 
+@pytest.mark.slow
 def test_checkpoints_without_the_new_fields_build_their_old_architecture(tmp_path):
     from indolayout.checkpoints import load_checkpoint, read_checkpoint, save_checkpoint
 

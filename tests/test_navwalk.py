@@ -49,6 +49,7 @@ def test_walk_is_deterministic_and_uses_env_actions(house):
     assert [s[0] for s in a] != [s[0] for s in c]
 
 
+@pytest.mark.slow
 def test_unperturbed_walk_reaches_goals_and_rarely_collides(house):
     """The follower alone simulates each forward step and seldom collides (a step clipped
     at a corner counts), so a walk with no perturbation chains several reached episodes."""

@@ -98,7 +98,8 @@ def _corrected_run(odometry_noise: float, steps: int = 80, estimator: str = "sca
     return corrected, sensor
 
 
-@pytest.mark.parametrize("estimator", ["scan", "depth", "depth+scan"])
+@pytest.mark.parametrize("estimator", ["scan", "depth",
+                                       pytest.param("depth+scan", marks=pytest.mark.slow)])
 def test_pose_estimators_keep_an_exact_pose_and_drift_less_than_the_sensor(estimator):
     corrected, sensor = _corrected_run(0.0, estimator=estimator)
     assert sensor < 1e-5 and corrected <= 0.05               # no noise: (almost) no harm

@@ -60,6 +60,7 @@ def test_runs_write_logs_checkpoints_and_summary(runs, toy_layout_root):
         assert int(best["step"]) == blob["meta"]["state"]["best_step"]
 
 
+@pytest.mark.slow
 def test_interrupted_run_resumes_exactly(toy_layout_root, tmp_path):
     cfg = _cfg(toy_layout_root, max_steps=4)
     train(cfg, tmp_path / "full", progress=False)
