@@ -34,6 +34,19 @@ THESIS_ROWS = [
 DEFAULT_MODELS = ("self-supervised=depth_rgb", "supervised=depth_rgb_supervised")
 
 
+def shipped_defaults() -> list[str]:
+    """The entries of ``DEFAULT_MODELS`` whose weights are shipped (a note names the rest)."""
+    from indolayout.weights import read_manifest  # noqa: PLC0415
+
+    shipped = read_manifest()
+    have = [m for m in DEFAULT_MODELS if m.split("=", 1)[1] in shipped]
+    for m in DEFAULT_MODELS:
+        if m not in have:
+            print(f"note: {m.split('=', 1)[1]} is not shipped; left out (train it with "
+                  "`python -m experiments.train_depth --ship NAME`)", file=sys.stderr)
+    return have
+
+
 def _load(source: str) -> torch.nn.Module:
     from indolayout.weights import resolve_checkpoint  # noqa: PLC0415
 
@@ -91,7 +104,10 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     torch.set_num_threads(a.threads)
     try:
-        specs = [m.split("=", 1) for m in (a.model or DEFAULT_MODELS)]
+        specs = [m.split("=", 1) for m in (a.model or shipped_defaults())]
+        if not specs:
+            raise ValueError("no depth network is shipped; train one with `python -m "
+                             "experiments.train_depth --ship depth_rgb` or pass --model")
         if any(len(s) != 2 for s in specs):
             raise ValueError("--model takes LABEL=SOURCE, e.g. self=runs/depth_self/last.pt")
         models = {label: _load(src) for label, src in specs}

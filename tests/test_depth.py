@@ -224,3 +224,12 @@ def test_empty_split_and_too_few_pairs_are_named(toy_layout_root, tmp_path):
     with pytest.raises(ValueError, match="fewer than one batch"):
         train_depth(_toy_config(toy_layout_root, tmp_path / "big", batch_size=500),
                     progress=False)
+
+
+def test_depth_table_defaults_to_the_shipped_networks(monkeypatch, capsys):
+    from experiments import depth_table
+    from indolayout import weights
+
+    monkeypatch.setattr(weights, "read_manifest", lambda: {"depth_rgb": {}})
+    assert depth_table.shipped_defaults() == ["self-supervised=depth_rgb"]
+    assert "depth_rgb_supervised is not shipped" in capsys.readouterr().err
