@@ -13,6 +13,8 @@ name            observation keys                   what
 ``ans``         rgb                                ANS RGB (predicts the visible map only)
 ``occant``      rgb                                OccAnt RGB
 ``occant_rgbd`` rgb, depth                         OccAnt RGBD (its projection from depth)
+``depth_rgb``   rgb                                depth predicted from RGB, then projected
+                                                   (the thesis' rejected route, ch. 4)
 ``oracle``      local_map                          the env's amodal ground truth, one-hot
 ``depth``       depth                              geometric depth projection, no learning
 =============== ================================== ===========================================
