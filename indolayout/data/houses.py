@@ -63,6 +63,7 @@ class HouseRecord:
     frames: np.ndarray  # (n,) int64
     poses: np.ndarray  # (n, 3) float32 [x, y, yaw]
     info: dict[str, Any]
+    steps: np.ndarray | None = None  # (n,) int64 env step of each frame, when recorded
 
     @property
     def name(self) -> str:
@@ -112,7 +113,8 @@ def load_houses(split_folder: Path) -> tuple[list[HouseRecord], dict[str, Any] |
         if n_declared is not None and int(n_declared) != len(frames):
             raise CorruptSampleError(f"{folder}: house.json says {n_declared} frames, "
                                      f"poses.json lists {len(frames)}; regenerate this house")
-        houses.append(HouseRecord(folder, split, frames, poses, info))
+        steps = np.array([int(r.get("step", i)) for i, r in enumerate(rows)], dtype=np.int64)
+        houses.append(HouseRecord(folder, split, frames, poses, info, steps))
     return houses, manifest
 
 

@@ -20,6 +20,7 @@ in the data loader (:func:`keypoint_patch_mask`, :func:`planar_superpixels`).
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -78,8 +79,6 @@ def keypoint_patch_mask(rgb: np.ndarray, block: int = 8, min_gradient: float = 0
     c = bj * block + best[bi, bj] % block
     keys[r, c] = True
     k = np.ones((patch, patch), np.uint8)
-    import cv2  # noqa: PLC0415 - only for the dilation
-
     return cv2.dilate(keys.view(np.uint8), k).astype(bool)
 
 

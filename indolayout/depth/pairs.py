@@ -16,7 +16,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from indolayout.data.format import frame_name, read_depth, read_poses, read_rgb
+from indolayout.data.format import frame_name, read_depth, read_rgb
 from indolayout.data.houses import find_split_folders, load_houses
 from indolayout.depth.losses import keypoint_patch_mask, planar_superpixels
 from pointnav_env import se2
@@ -38,12 +38,6 @@ def _split_houses(root: str | Path, split: str) -> list:
         for folder in find_split_folders(root, part):
             houses.extend(load_houses(folder)[0])
     return houses
-
-
-def _steps(house) -> np.ndarray:
-    """(n,) the env step at which each frame of ``house`` was recorded."""
-    rows = sorted(read_poses(house.folder), key=lambda r: int(r["frame"]))
-    return np.array([int(r.get("step", i)) for i, r in enumerate(rows)], np.int64)
 
 
 class DepthFrames(Dataset):
@@ -84,7 +78,7 @@ class FramePairs(Dataset):
         self.rules = r = rules or PairRules()
         self.pairs: list[tuple[Path, int, int, np.ndarray]] = []
         for h in _split_houses(root, split):
-            steps = _steps(h)
+            steps = h.steps
             for a in range(len(h.frames) - 1):
                 b = a + 1
                 rel = se2.relative(h.poses[b], h.poses[a])          # a in b's frame

@@ -12,7 +12,6 @@ differentiable; the network is trained on depth losses (:mod:`indolayout.depth`)
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -21,8 +20,10 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from indolayout.models.baselines import _check
 from indolayout.models.encoders import build_encoder, check_encoder
 from pointnav_env.conventions import CAMERA_HEIGHT, HFOV_DEG
+from pointnav_env.local_maps import visible_local_map
 
 MAP = 128
 ONE_HOT_LOGIT = 8.0  # logit of the projected class (softmax ~ 0.9993 on it)
@@ -79,8 +80,6 @@ class DepthRGB(nn.Module):
 
     def disparity(self, rgb: torch.Tensor) -> torch.Tensor:
         """(B, 3, S, S) in [0, 1] -> (B, 1, S, S) sigmoid disparity in (0, 1)."""
-        from indolayout.models.baselines import _check  # noqa: PLC0415
-
         _check(rgb, self.config.input_size, "DepthRGB")
         feats = self.encoder.encode(rgb)
         x = feats[3]
@@ -102,8 +101,6 @@ class DepthRGB(nn.Module):
         return self.disparity_to_depth(self.disparity(rgb).float())
 
     def forward(self, rgb: torch.Tensor) -> torch.Tensor:
-        from pointnav_env.local_maps import visible_local_map  # noqa: PLC0415
-
         c = self.config
         depth = self.predict_depth(rgb).detach().cpu().numpy()[:, 0]
         classes = np.stack([visible_local_map(d, hfov_deg=c.hfov_deg,
@@ -111,9 +108,3 @@ class DepthRGB(nn.Module):
                                               max_depth=c.project_max_depth) for d in depth])
         one_hot = F.one_hot(torch.from_numpy(classes.astype(np.int64)), 3).permute(0, 3, 1, 2)
         return (one_hot.float() * ONE_HOT_LOGIT).to(rgb.device)
-
-
-def depth_range_check(depth: torch.Tensor, config: DepthRGBConfig) -> bool:
-    """Whether every value lies in the network's depth range (for tests and sanity checks)."""
-    lo, hi = config.min_depth * (1 - 1e-4), config.max_depth * (1 + 1e-4)
-    return bool(((depth >= lo) & (depth <= hi)).all() and math.isfinite(float(depth.sum())))
