@@ -95,8 +95,9 @@ class EndToEndAgent:
         self.deterministic = bool(deterministic)
         self.rng = np.random.default_rng(seed)
 
-    def reset(self) -> None:
-        pass
+    def reset(self, seed: int | None = None) -> None:
+        if seed is not None:  # the sampled actions of this episode
+            self.rng = np.random.default_rng(seed)
 
     def action_probabilities(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         """(n_actions,) the policy's action distribution for one observation."""

@@ -159,11 +159,14 @@ class Navigator:
         self.episodes = 0
         self.reset()
 
-    def reset(self) -> None:
+    def reset(self, seed: int | None = None) -> None:
+        """A new episode. ``seed``: its randomness (recovery goals); ``None`` draws from the
+        agent's seed and the count of episodes it has played."""
         n = self.config.map.size
         self.state = NavigatorState(np.zeros((2, n, n), np.float32), np.zeros((n, n), bool),
                                     np.zeros((n, n), bool))
-        self.rng = np.random.default_rng([self.seed, self.episodes])
+        self.rng = np.random.default_rng([self.seed, self.episodes] if seed is None
+                                         else [self.seed, int(seed)])
         self.episodes += 1
         self.odometry = (DepthOdometry(self.config.depth_odometry, self.config.odometry_noise)
                          if self.config.pose_source.startswith("depth") else None)

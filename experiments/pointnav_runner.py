@@ -51,7 +51,7 @@ class FollowerAgent:
 
         self.follower = ShortestPathFollower(env)
 
-    def reset(self) -> None:
+    def reset(self, seed: int | None = None) -> None:
         pass
 
     def act(self, observation: dict[str, np.ndarray]) -> int:
@@ -70,6 +70,19 @@ class RunSpec:
     navigator: dict[str, Any] = field(default_factory=dict)  # NavigatorConfig overrides
     ppo_deterministic: bool = False                          # the PPO agent's argmax actions
     precision: str = "auto"                                  # learned mappers' autocast
+
+
+SEEDING = "per-episode-v1"  # how episode randomness is drawn; part of every fingerprint
+
+
+def episode_seed(seed: int, episode: PointNavEpisode) -> int:
+    """The seed of one episode's randomness (actuation and odometry noise, the agent's
+    recovery goals): a hash of the run seed and the episode's scene, start and goal, so that
+    a record is the same whichever worker plays it, in whichever order, and whichever
+    episode file (ids differ between files) holds the episode."""
+    key = json.dumps([int(seed), episode.scene_id, [round(float(v), 4) for v in episode.start_position],
+                      [round(float(v), 4) for v in episode.goal_position]])
+    return int.from_bytes(hashlib.sha256(key.encode()).digest()[:8], "little") >> 1
 
 
 def _file_sha256(path: str | Path) -> str:
@@ -108,7 +121,8 @@ def agent_fingerprint(name: str, spec: RunSpec) -> str:
     env = {k: v for k, v in spec.env_kwargs.items() if k != "episodes"}
     blob = {"agent": name, "weights": agent_weights(name, spec.checkpoints), "env": env,
             "navigator": {} if name in (FOLLOWER, PPO_AGENT) else spec.navigator, "max_steps": spec.max_steps, "seed": spec.seed,
-            "precision": spec.precision, "ppo_deterministic": spec.ppo_deterministic}
+            "precision": spec.precision, "ppo_deterministic": spec.ppo_deterministic,
+            "seeding": SEEDING}
     text = json.dumps(blob, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -136,10 +150,12 @@ def _pose_error(env, believed: np.ndarray) -> float:
 
 
 def run_episode(env, agent, episode: PointNavEpisode, max_steps: int,
-                recorder: Any | None = None) -> dict[str, Any]:
-    """Play one episode; returns its record (measures of the last step, steps, timings)."""
-    obs, info = env.reset(options={"episode": episode})
-    agent.reset()
+                recorder: Any | None = None, seed: int = 0) -> dict[str, Any]:
+    """Play one episode; returns its record (measures of the last step, steps, timings).
+    The env and the agent are seeded with :func:`episode_seed` of ``seed``."""
+    s = episode_seed(seed, episode)
+    obs, info = env.reset(seed=s, options={"episode": episode})
+    agent.reset(seed=s)
     steps, agent_s, pose_error = 0, [], None
     mapper = getattr(agent, "mapper", None)
     done = False
@@ -251,7 +267,8 @@ def play(task: tuple[str, dict[str, Any], bool]) -> dict[str, Any]:
             from experiments.pointnav_video import EpisodeRecorder  # noqa: PLC0415
 
             recorder = EpisodeRecorder(episode)
-        rec = run_episode(env, agent, episode, _WORKER["spec"].max_steps, recorder)
+        rec = run_episode(env, agent, episode, _WORKER["spec"].max_steps, recorder,
+                          seed=_WORKER["spec"].seed)
         if recorder is not None:
             rec["video"] = str(recorder.save(Path(_WORKER["spec"].video_dir)
                                              / f"{name}_{episode.episode_id}.gif"))

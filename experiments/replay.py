@@ -37,7 +37,7 @@ from agents.mappers import MAPPERS
 from agents.navigator import Navigator, navigator_config
 from agents.astar import path_length
 from agents.global_map import obstacle_mask
-from experiments.pointnav_runner import build_agent, RunSpec, sensors_for
+from experiments.pointnav_runner import build_agent, episode_seed, RunSpec, sensors_for
 from pointnav_env.episodes import PointNavEpisode, load_episodes
 from pointnav_env.provenance import write_json
 from pointnav_env.sensors import episode_start, pose_in_start_frame
@@ -106,8 +106,9 @@ def replay(episode: PointNavEpisode, mapper: str, out: Path, *, nav: dict[str, s
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     try:
-        obs, info = env.reset(options={"episode": episode})
-        agent.reset()
+        s = episode_seed(seed, episode)  # as experiments.pointnav draws it: the same record
+        obs, info = env.reset(seed=s, options={"episode": episode})
+        agent.reset(seed=s)
         done, steps = False, 0
         while not done and steps < max_steps:
             action = agent.act(obs)
