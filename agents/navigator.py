@@ -30,84 +30,21 @@ is then tracked with the pose, as with a point goal given once) and whatever the
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
-from agents.global_map import GlobalMapConfig, global_grid, probs_to_channels, register
+from agents.collision_marks import collision_patch_cells, mark_collision_patch
+from agents.depth_odometry import DepthOdometry
+from agents.global_map import global_grid, probs_to_channels, register
 from agents.local_policy import (MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, HeuristicLocalPolicy,
                                  LocalPolicy, PolicyContext, heading_error)
 from agents.mappers import Mapper
-from agents.planner import PlanConfig, Planner
-from agents.depth_odometry import DepthOdometry, DepthOdometryConfig
-from agents.pose_correction import PoseCorrectionConfig, compose_increment, match_pose
+from agents.navigator_config import POSE_ESTIMATORS, NavigatorConfig, navigator_config
+from agents.planner import Planner
+from agents.pose_correction import compose_increment, match_pose
 from pointnav_env import se2
-from pointnav_env.conventions import FORWARD_STEP, TURN_ANGLE_DEG
 from pointnav_env.measures import STOP
-
-
-
-POSE_ESTIMATORS = ("none", "scan", "depth", "depth+scan")
-
-
-@dataclass(frozen=True)
-class NavigatorConfig:
-    """The navigator's rules; defaults chosen on ``train`` houses (README, "The agent")."""
-
-    forward_step: float = FORWARD_STEP       # m, the env's
-    turn_angle_deg: float = TURN_ANGLE_DEG   # the env's
-    # m, STOP when the goal estimate is this close: 0.2 m in OccAnt, less a margin because the
-    # success check measures a geodesic on a 5 cm grid, which reads up to ~2 cm more than the
-    # straight line (0.2 m stopped 5 of 90 oracle episodes at 0.20-0.21 m)
-    stop_distance: float = 0.15
-    initial_turns: int = 3
-    # OccAnt turns left; turning toward the goal's side maps the way it will take and saves
-    # turning back (chosen on train houses)
-    initial_turns_toward_goal: bool = True
-    replan_every: int = 25
-    local_goal_distance: float = 0.25        # m along the path
-    reach_distance: float = 0.15             # m, the local goal counts as reached
-    collision_ratio: float = 0.7             # a forward step shorter than this x step collided
-    collision_length: int = 2                # cells
-    collision_width_step: int = 2            # cells wider per forward step that moved < a cell
-    collision_width_max: int = 9
-    collision_moved_cell: float = 0.05       # m, "moved less than a cell" (OccAnt)
-    recovery_every: int = 10                 # steps between recovery goals
-    stuck_collisions: int = 4                # this many collisions ...
-    stuck_window: int = 40                   # ... within this many steps: escape, back along
-    backtrack_distance: float = 0.5          # m of its own way back (else behind the heading)
-    backtrack_keep: int = 20                 # forward moves remembered for that
-    forget_after: int = 30                   # steps; boxed in: forget older collision marks
-    # per plan, also plan on the collision marks alone and count whether the mapper's map
-    # changed the local goal (the episode records' mapper_changed_plans); costs one A*
-    measure_mapper: bool = True
-    agent_radius: float = 0.1                # m, the collision patch's offset ahead
-    map: GlobalMapConfig = field(default_factory=GlobalMapConfig)
-    plan: PlanConfig = field(default_factory=PlanConfig)
-    # the pose the navigator believes, for the noisy setting: "none" (the pose sensor's
-    # odometry), "scan" (each local map matched against the global map,
-    # agents.pose_correction) or "depth" (depth odometry fused with the odometry,
-    # agents.depth_odometry; needs the depth sensor) or "depth+scan" (the depth odometry's
-    # increment predicts, the scan match corrects). pose_correction=True is the old
-    # spelling of "scan".
-    pose_estimator: str = "none"
-    pose_correction: bool = False
-    pose_search: PoseCorrectionConfig = field(default_factory=PoseCorrectionConfig)
-    depth_odometry: DepthOdometryConfig = field(default_factory=DepthOdometryConfig)
-    odometry_noise: float = 1.0              # the odometry noise the depth prior assumes
-
-    def __post_init__(self) -> None:
-        if self.pose_estimator not in POSE_ESTIMATORS:
-            raise ValueError(f"unknown pose_estimator {self.pose_estimator!r}; valid: "
-                             f"{', '.join(POSE_ESTIMATORS)}")
-
-    @property
-    def pose_source(self) -> str:
-        """The estimator in use ("scan" also when ``pose_correction`` is set)."""
-        return "scan" if self.pose_correction and self.pose_estimator == "none" \
-            else self.pose_estimator
 
 
 @dataclass
@@ -394,71 +331,12 @@ class Navigator:
         st.mode, st.mode_until = mode, st.step + self.config.recovery_every
 
 
-def navigator_config(overrides: dict[str, Any] | None = None) -> NavigatorConfig:
-    """A :class:`NavigatorConfig` with ``overrides`` applied: flat keys for its own fields
-    (``{"stop_distance": 0.2}``), dotted keys for the nested ones (``{"plan.block_cells": 2,
-    "map.aggregation": "max"}``). String values are converted to the field's type, so the
-    pairs of a command line (``--nav plan.block_cells=2``) can be passed as they are."""
-    top: dict[str, Any] = {}
-    nested: dict[str, dict[str, Any]] = {}
-    for key, value in (overrides or {}).items():
-        head, _, rest = key.partition(".")
-        if rest:
-            nested.setdefault(head, {})[rest] = value
-        else:
-            top[key] = value
-    base = NavigatorConfig()
-    fields = {f.name: f for f in dataclasses.fields(NavigatorConfig)}
-    for name, sub in nested.items():
-        if name not in fields or not dataclasses.is_dataclass(getattr(base, name)):
-            raise ValueError(f"unknown navigator setting {name!r}.*; nested settings: "
-                             + ", ".join(f for f in fields if dataclasses.is_dataclass(getattr(base, f))))
-        top[name] = _replace_typed(getattr(base, name), sub)
-    return _replace_typed(base, top)
-
-
-def _replace_typed(obj: Any, values: dict[str, Any]) -> Any:
-    """``dataclasses.replace`` converting strings to the current values' types."""
-    names = {f.name for f in dataclasses.fields(obj)}
-    out = {}
-    for key, value in values.items():
-        if key not in names:
-            raise ValueError(f"unknown setting {key!r} of {type(obj).__name__}; valid: "
-                             + ", ".join(sorted(names)))
-        current = getattr(obj, key)
-        if isinstance(value, str) and not isinstance(current, str):
-            if isinstance(current, bool):
-                if value.lower() not in ("true", "false", "1", "0"):
-                    raise ValueError(f"{key} must be true or false, got {value!r}")
-                value = value.lower() in ("true", "1")
-            else:
-                value = type(current)(value)
-        out[key] = value
-    return dataclasses.replace(obj, **out)
-
-
 def goal_from_observation(pose: np.ndarray, pointgoal: np.ndarray) -> np.ndarray:
     """Goal (x, y) in the start frame from the pose (x, y, yaw) and (rho, phi) relative to
     the agent (phi CCW from the heading)."""
     return se2.from_polar(pose, float(pointgoal[0]), float(pointgoal[1]))
 
 
-def collision_patch_cells(grid, pose: np.ndarray, width: int, length: int,
-                          agent_radius: float) -> np.ndarray:
-    """(K, 2) global cells of a ``length`` x ``width`` collision patch just ahead of the
-    agent at ``pose`` (centred on its heading, the first row one cell beyond its radius),
-    clipped to the grid."""
-    r = grid.resolution
-    fwd = agent_radius + (np.arange(length) + 1.0) * r
-    lat = (np.arange(width) - (width - 1) / 2) * r
-    f, l = np.meshgrid(fwd, lat, indexing="ij")
-    pts = se2.from_frame(pose, np.stack([f, l], -1)).reshape(-1, 2)
-    cells = grid.world_to_cell(pts)
-    return cells[grid.contains(cells)]
-
-
-def mark_collision_patch(collisions: np.ndarray, grid, pose: np.ndarray, width: int,
-                         length: int, agent_radius: float) -> None:
-    """Mark :func:`collision_patch_cells` in the bool ``collisions`` grid, in place."""
-    cells = collision_patch_cells(grid, pose, width, length, agent_radius)
-    collisions[cells[:, 0], cells[:, 1]] = True
+__all__ = ["POSE_ESTIMATORS", "Navigator", "NavigatorConfig", "NavigatorState",
+           "collision_patch_cells", "goal_from_observation", "mark_collision_patch",
+           "navigator_config"]

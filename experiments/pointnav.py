@@ -24,10 +24,8 @@ import argparse
 import json
 import os
 import sys
-from collections import defaultdict
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from tqdm import tqdm
@@ -38,16 +36,15 @@ from indolayout.weights import read_manifest
 from agents.navigator import POSE_ESTIMATORS, NavigatorConfig, navigator_config
 from experiments.pointnav_runner import (FOLLOWER, PPO_AGENT, RunSpec, agent_fingerprint,
                                          run_tasks, sensors_for)
-from experiments.pointnav_stats import bootstrap_ci, paired_comparisons
-from indolayout.precision import cpu_description, resolve_precision
+from experiments.pointnav_stats import paired_comparisons
+from experiments.pointnav_summary import (cpu_summary, label, read_records,
+                                          summarize)
+from indolayout.precision import resolve_precision
 from experiments.report import markdown_table, write_csv, write_table
 from pointnav_env.episodes import generate_split_episodes, load_episodes, save_episodes
 from pointnav_env.provenance import write_json
 from pointnav_env.shipped_episodes import shipped_episode_file
 
-DIFFICULTIES = ("easy", "medium", "hard")
-LABELS = {FOLLOWER: "shortest-path follower", PPO_AGENT: "end-to-end PPO (RGB)",
-          **{name: entry.label for name, entry in MAPPER_REGISTRY.items()}}
 ALL_ORDER = ("oracle", "depth", "depth_rgb", "ans", "occant", "indolayout",
              "occant_rgbd")  # table rows
 
@@ -233,76 +230,6 @@ def episodes_for(cfg: PointNavConfig) -> list:
     save_episodes(path, eps, metadata={"split": cfg.split, "seed": cfg.seed,
                                        "shipped": shipped.name if shipped else None})
     return eps
-
-
-def read_records(path: Path) -> list[dict[str, Any]]:
-    if not path.exists():
-        return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-
-
-def label(agent: str) -> str:
-    mapper, _, policy = agent.partition("@")
-    return LABELS.get(mapper, mapper) + (f" + {policy} local policy" if policy else "")
-
-
-def _median(values: list) -> float:
-    v = [x for x in values if x is not None and x == x]
-    return float(np.median(v)) if v else float("nan")
-
-
-def cpu_summary() -> str:
-    """The CPU's model name and the flags that decide the precision, e.g. "Intel(R) Xeon(R)
-    Processor, avx512f avx512_bf16 amx_bf16"."""
-    d = cpu_description()
-    have = [f for f in ("avx512f", "avx512_bf16", "amx_bf16") if f in d.get("flags", "").split()]
-    return f"{d.get('model_name', 'unknown CPU')}, {' '.join(have) or 'no avx512'}"
-
-
-def mapper_influence(records: list[dict[str, Any]]) -> dict[str, float]:
-    """How much the mapper steered: the share of plans whose local goal its map changed
-    (against planning on the collision marks alone) and its share of the obstacle cells in
-    the planning windows; NaN for agents without a navigator."""
-    plans = sum(r.get("plans", 0) for r in records)
-    mapper = sum(r.get("mapper_cells", 0) for r in records)
-    marks = sum(r.get("collision_cells", 0) for r in records)
-    return {"plans": plans,
-            "mapper_changed": sum(r.get("mapper_changed_plans", 0) for r in records) / plans
-            if plans else float("nan"),
-            "mapper_cell_share": mapper / (mapper + marks) if mapper + marks else float("nan")}
-
-
-def summarize(records: list[dict[str, Any]], seed: int = 0) -> list[dict[str, Any]]:
-    """Rows (difficulty, agent) with success and SPL (with 95 % bootstrap intervals),
-    SoftSPL, time, collisions and counts."""
-    groups: dict[tuple[str, str], list] = defaultdict(list)
-    for r in records:
-        groups[(r["difficulty"], r["agent"])].append(r)
-        groups[("overall", r["agent"])].append(r)
-    rows = []
-    agents = list(dict.fromkeys(r["agent"] for r in records))
-    for diff in (*DIFFICULTIES, "overall"):
-        for agent in agents:
-            g = groups.get((diff, agent), [])
-            if not g:
-                continue
-            ok = [r for r in g if r.get("error") is None]
-            success, spl = [r["success"] for r in g], [r["spl"] for r in g]
-            s_lo, s_hi = bootstrap_ci(success, seed=seed)
-            p_lo, p_hi = bootstrap_ci(spl, seed=seed)
-            rows.append({"difficulty": diff, "agent": label(agent), "key": agent,
-                         "success": float(np.mean(success)), "success_lo": s_lo,
-                         "success_hi": s_hi,
-                         "spl": float(np.mean(spl)), "spl_lo": p_lo, "spl_hi": p_hi,
-                         "soft_spl": float(np.mean([r["soft_spl"] for r in g])),
-                         "time": float(np.mean([r["steps"] for r in ok])) if ok else float("nan"),
-                         "collisions": float(np.mean([r.get("collisions", 0) for r in ok]))
-                         if ok else float("nan"),
-                         "episodes": len(g), "errors": len(g) - len(ok),
-                         "agent_ms": _median([r.get("agent_ms_median") for r in ok]),
-                         **mapper_influence(ok),
-                         "mapper_ms": _median([r.get("mapper_ms_median") for r in ok])})
-    return rows
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from experiments import pointnav
-from experiments.pointnav import summarize
+from experiments.pointnav_summary import summarize
 
 
 def test_smoke_one_episode_per_difficulty_then_resume(tmp_path):
