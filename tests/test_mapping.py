@@ -34,3 +34,37 @@ def test_mapping_cli_on_the_toy_dataset(toy_layout_root, tmp_path):
     depth = next(r for r in rows if r["mapper"] == "depth" and r["house"] == "mean")
     assert depth["iou_mean"] < 1.0
     assert len(list(out.glob("*.png"))) == 2
+
+
+def test_the_reference_map_matches_the_toy_geometry_worked_out_by_hand(toy_layout_root):
+    """The registered reference of one toy house against its geometry: frame k stands at
+    x = 0.1 k m facing +x with free space ``reach_k`` rows (0.025 m) ahead and an occupied
+    strip on local columns 0-15, i.e. 1.2-1.6 m to the left (+y)."""
+    from agents.global_map import GlobalMapConfig, global_grid
+    from agents.mappers import make_mapper
+    from indolayout.data.dataset import IndoSceneDataset
+
+    ds = IndoSceneDataset(toy_layout_root, "main/val", with_depth=True)
+    house = list(range(len(ds.houses[0].frames)))
+    cfg = GlobalMapConfig()
+    pred, truth, traj = mapping.map_house(make_mapper("oracle"), ds, house, cfg)
+    np.testing.assert_allclose(traj[:, 0], 0.1 * np.arange(len(house)), atol=1e-9)
+    h = 0  # the first house: reach_k = 40 + 8 * (k % 8) rows
+    reach_m = np.array([0.1 * k + 0.025 * (40 + 8 * ((k + h) % 8)) for k in range(len(house))])
+    grid = global_grid(cfg)
+    rows, cols = np.nonzero(truth)
+    xy = grid.cell_to_world(np.stack([rows, cols], -1))
+    occ, free = truth[rows, cols] == 1, truth[rows, cols] == 2
+    cell = cfg.resolution
+    # every explored cell lies in the swept footprint: ahead of the start, within the
+    # farthest reach, within the local map's half-width (1.6 m)
+    assert xy[:, 0].min() > -cell and xy[:, 0].max() < reach_m.max() + cell
+    assert np.abs(xy[:, 1]).max() < 1.6 + cell
+    # occupied exactly on the strip, free elsewhere (one cell of resampling either side)
+    assert np.all((xy[occ, 1] > 1.2 - cell) & (xy[occ, 1] < 1.6 + cell))
+    assert np.all(xy[free, 1] < 1.2 + cell)
+    inner = (xy[:, 1] > 1.25 + cell) & (xy[:, 1] < 1.55 - cell) & (xy[:, 0] > cell) \
+        & (xy[:, 0] < reach_m.max() - 2 * cell)
+    assert inner.sum() > 50 and np.all(occ[inner])
+    # and the oracle mapper reproduces the reference, cell for cell
+    np.testing.assert_array_equal(pred, truth)

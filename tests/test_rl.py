@@ -66,8 +66,16 @@ def test_short_ppo_run_saves_reloads_and_acts(tmp_path, capsys):
     cfg = LocalPolicyConfig(timesteps=256, n_envs=2, num_scenes=1, n_steps=64, batch_size=64,
                             eval_episodes=3, save_every=128, out=str(tmp_path / "lp"))
     summary = train_local_policy(cfg)
-    assert summary["timesteps"] >= 256 and 0.0 <= summary["eval_val"]["success"] <= 1.0
+    assert summary["timesteps"] == 256  # two rollouts of 2 envs x 64 steps
     assert (tmp_path / "lp" / "last.zip").exists()
+    # the reported evaluation is the saved policy's: re-evaluated from the file, the same
+    from stable_baselines3 import PPO
+
+    from experiments.train_local_policy import evaluate_policy
+
+    saved = PPO.load(tmp_path / "lp" / "last.zip", device="cpu")
+    again = evaluate_policy(lambda o: int(saved.predict(o, deterministic=True)[0]), cfg, 3)
+    assert again == summary["eval_val"]
     from agents.learned_policy import LearnedLocalPolicy
     from agents.mappers import OracleMapper
     from agents.navigator import Navigator
@@ -86,7 +94,7 @@ def test_short_ppo_run_saves_reloads_and_acts(tmp_path, capsys):
     capsys.readouterr()
     more = train_local_policy(replace(cfg, timesteps=512))  # the same folder: resumes
     assert "resuming" in capsys.readouterr().out
-    assert more["timesteps"] >= 512 and more["train_seconds"] >= summary["train_seconds"]
+    assert more["timesteps"] == 512 and more["train_seconds"] >= summary["train_seconds"]
 
 
 @pytest.mark.slow

@@ -179,7 +179,16 @@ def test_table_commands_smoke(runs, toy_layout_root, tmp_path):
             assert (out / f"{name}.{ext}").exists(), (name, ext)
     comp = json.loads((out / "comparison.json").read_text())
     assert len(comp["rows"]) == 4 * 5 and comp["config"]["splits"][0] == "main/val"
-    assert all(0 <= r["iou_mean"] <= 1 for r in comp["rows"])
+    # each row is the checkpoint's own score on that split, recomputed here from the file
+    from indolayout.data.dataset import IndoSceneDataset
+    from indolayout.evaluate import evaluate_model
+    from indolayout.objectives import target_key
+
+    row = next(r for r in comp["rows"] if r["key"] == "ans" and r["split"] == "nav/val")
+    ans, _ = load_checkpoint(comp["config"]["checkpoints"]["ans"], expect="ans")
+    again = evaluate_model("ans", ans, IndoSceneDataset(toy_layout_root, "nav/val"),
+                           target=target_key("ans"), max_samples=comp["config"]["max_samples"])
+    assert row["iou_mean"] == pytest.approx(again["metrics"]["iou_mean"], abs=2e-3)
     timing = json.loads((out / "timing.json").read_text())["rows"]
     assert {r["model"] for r in timing} == {"indolayout", "ans", "occant", "occant_rgbd"}
     assert (out / "qualitative.png").stat().st_size > 10_000
