@@ -4,10 +4,19 @@
 
 Runs the same episodes (the main job's shipped val episodes, the first ``--episodes`` of
 them) with the navigator and ``--mapper`` through :func:`experiments.pointnav_runner.run_tasks`
-once per worker count, side by side in one run, and reports agent steps per second (render +
+once per setting, side by side in one run, and reports agent steps per second (render +
 mapper + navigator; worker start-up and the first episode's warm-up excluded by timing from
-the first finished episode) and their ratio. Workers split the machine's cores between their
-torch threads, as ``experiments.pointnav --workers`` does.
+the first finished episode), their ratios, and how many cores the machine kept busy meanwhile
+(from ``/proc/stat``: busy CPU time / wall time). The settings:
+
+* ``1 worker``: what ``experiments.pointnav --workers 1`` does (in this process, torch with
+  every core's thread, llvmpipe's default threads);
+* ``1 worker, 1 thread``: one pooled worker with one torch and one llvmpipe thread;
+* ``2 workers``: ``--workers 2``, the cores shared out (one thread each on 2 cores).
+
+The ratio ``2 workers / 1 worker`` is what a user gains from ``--workers 2``; it cannot
+exceed (cores) / (cores one worker already keeps busy). ``2 workers / 1 worker, 1 thread``
+is the parallel efficiency of the pool at equal threads per worker.
 """
 
 from __future__ import annotations
@@ -16,6 +25,7 @@ import argparse
 import os
 import time
 from dataclasses import asdict, dataclass, replace
+from pathlib import Path
 
 from experiments.pointnav_runner import RunSpec, run_tasks, sensors_for
 from pointnav_env.episodes import load_episodes
@@ -23,30 +33,55 @@ from pointnav_env.provenance import provenance, write_json
 from pointnav_env.shipped_episodes import shipped_episode_file
 
 
+SETTINGS = {  # name: (workers, threads per worker or None for the default, pooled)
+    "1 worker": (1, None, False),
+    "1 worker, 1 thread": (1, 1, True),
+    "2 workers": (2, None, False),
+}
+
+
 @dataclass
 class PointNavBenchConfig:
     mapper: str = "indolayout"
     episodes: int = 6
-    workers: tuple[int, ...] = (1, 2)
+    settings: tuple[str, ...] = tuple(SETTINGS)
     max_steps: int = 120
     out: str = "results/bench_pointnav.json"
 
 
-def measure(cfg: PointNavBenchConfig, workers: int, episodes: list) -> dict[str, float]:
-    """Steps per second of ``cfg.mapper``'s agent over ``episodes`` with ``workers``."""
+def busy_cpu_seconds() -> float | None:
+    """CPU seconds all cores spent busy since boot (``/proc/stat``: every state but idle and
+    iowait); None where the file does not exist."""
+    stat = Path("/proc/stat")
+    if not stat.exists():
+        return None
+    fields = [int(v) for v in stat.read_text().split("\n", 1)[0].split()[1:]]
+    idle = fields[3] + (fields[4] if len(fields) > 4 else 0)
+    return (sum(fields[:8]) - idle) / os.sysconf("SC_CLK_TCK")
+
+
+def measure(cfg: PointNavBenchConfig, setting: str, episodes: list) -> dict[str, float]:
+    """Steps per second of ``cfg.mapper``'s agent over ``episodes`` in ``setting``, and the
+    cores kept busy meanwhile."""
+    workers, threads, pooled = SETTINGS[setting]
     env_kwargs = {"split": "val", "episodes": episodes, "sensors": sensors_for([cfg.mapper])}
     spec = RunSpec(env_kwargs, {}, 0, cfg.max_steps)
     # one warm-up episode per worker (numba, GL and model start-up), not timed
     warm = [(cfg.mapper, e.to_dict(), False) for e in episodes[:workers]]
     timed = [(cfg.mapper, e.to_dict(), False) for e in episodes]
-    steps, t0 = 0, None
-    for k, rec in enumerate(run_tasks(warm + timed, spec, workers)):
+    steps, t0, busy0 = 0, None, None
+    for k, rec in enumerate(run_tasks(warm + timed, spec, workers, threads=threads,
+                                      pooled=pooled)):
         if k == len(warm) - 1:
-            t0 = time.perf_counter()
+            t0, busy0 = time.perf_counter(), busy_cpu_seconds()
         elif k >= len(warm):
             steps += int(rec["steps"])
     seconds = time.perf_counter() - t0
-    return {"workers": workers, "steps": steps, "seconds": seconds, "steps_per_s": steps / seconds}
+    busy1 = busy_cpu_seconds()
+    cores = (busy1 - busy0) / seconds if busy0 is not None and busy1 is not None else None
+    return {"setting": setting, "workers": workers, "threads_per_worker": threads,
+            "steps": steps, "seconds": seconds, "steps_per_s": steps / seconds,
+            "cores_busy": cores}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -60,17 +95,28 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-steps", type=int, default=d.max_steps, help="steps per episode at most")
     p.add_argument("--out", default=d.out)
     a = p.parse_args(argv)
-    cfg = PointNavBenchConfig(a.mapper, a.episodes, d.workers, a.max_steps, a.out)
+    cfg = PointNavBenchConfig(a.mapper, a.episodes, d.settings, a.max_steps, a.out)
     eps = load_episodes(shipped_episode_file("val", 10, 4, 0))
     eps = (eps * (1 + (cfg.episodes + 2) // len(eps)))[:cfg.episodes + 2]
     eps = [replace(e, episode_id=str(i)) for i, e in enumerate(eps)]
-    rows = [measure(cfg, w, eps) for w in cfg.workers]
-    ratio = rows[-1]["steps_per_s"] / rows[0]["steps_per_s"]
-    for r in rows:
-        print(f"{r['workers']} worker(s): {r['steps_per_s']:.1f} steps/s "
-              f"({r['steps']} steps in {r['seconds']:.1f} s)")
-    print(f"{cfg.workers[-1]} workers / 1: {ratio:.2f}x")
-    write_json(cfg.out, {"rows": rows, "ratio": ratio, **provenance(asdict(cfg))})
+    rows = {name: measure(cfg, name, eps) for name in cfg.settings}
+    for r in rows.values():
+        busy = f", {r['cores_busy']:.2f} of {os.cpu_count()} cores busy" \
+            if r["cores_busy"] is not None else ""
+        print(f"{r['setting']}: {r['steps_per_s']:.1f} steps/s ({r['steps']} steps in "
+              f"{r['seconds']:.1f} s{busy})")
+    rate = {k: r["steps_per_s"] for k, r in rows.items()}
+    ratios = {"2 workers / 1 worker": rate["2 workers"] / rate["1 worker"],
+              "2 workers / 1 worker, 1 thread": rate["2 workers"] / rate["1 worker, 1 thread"]}
+    one = rows["1 worker"]["cores_busy"]
+    bound = (os.cpu_count() or 1) / one if one else None
+    for k, v in ratios.items():
+        print(f"{k}: {v:.2f}x")
+    if bound is not None:
+        print(f"bound on 2 workers / 1 worker from the cores one worker keeps busy: {bound:.2f}x")
+    write_json(cfg.out, {"rows": list(rows.values()), "ratios": ratios,
+                         "ratio": ratios["2 workers / 1 worker"], "ratio_bound": bound,
+                         **provenance(asdict(cfg))})
     print(f"wrote {cfg.out}")
     return 0
 

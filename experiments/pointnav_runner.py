@@ -280,11 +280,13 @@ def play(task: tuple[str, dict[str, Any], bool]) -> dict[str, Any]:
     return {**base, **rec}
 
 
-def run_tasks(tasks: list[tuple[str, dict[str, Any], bool]], spec: RunSpec, workers: int
-              ) -> Iterator[dict[str, Any]]:
-    """Records of ``tasks`` as they finish (in-process when ``workers <= 1``)."""
-    threads = max(1, (os.cpu_count() or 1) // max(workers, 1))
-    if workers <= 1:
+def run_tasks(tasks: list[tuple[str, dict[str, Any], bool]], spec: RunSpec, workers: int,
+              threads: int | None = None, pooled: bool = False) -> Iterator[dict[str, Any]]:
+    """Records of ``tasks`` as they finish: in this process when ``workers <= 1`` (unless
+    ``pooled``), else in ``workers`` processes. ``threads``: torch (and, pooled, llvmpipe)
+    threads per worker; default the machine's cores shared out between the workers."""
+    threads = threads or max(1, (os.cpu_count() or 1) // max(workers, 1))
+    if workers <= 1 and not pooled:
         _init_worker(spec, threads)
         for t in tasks:
             yield play(t)
@@ -294,5 +296,5 @@ def run_tasks(tasks: list[tuple[str, dict[str, Any], bool]], spec: RunSpec, work
     # processes on few cores oversubscribe the machine, so each gets its share of the cores,
     # as for torch (unless LP_NUM_THREADS is set already)
     raster = None if "LP_NUM_THREADS" in os.environ else threads
-    with ctx.Pool(workers, initializer=_init_worker, initargs=(spec, threads, raster)) as pool:
+    with ctx.Pool(max(workers, 1), initializer=_init_worker, initargs=(spec, threads, raster)) as pool:
         yield from pool.imap_unordered(play, tasks)

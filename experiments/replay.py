@@ -85,24 +85,27 @@ def step_row(step: int, action: int, env: Any, nav: Navigator) -> dict[str, Any]
 def replay(episode: PointNavEpisode, mapper: str, out: Path, *, nav: dict[str, str] | None = None,
            sliding: bool = False, noise: float = 0.0, odometry_noise: float | None = None,
            max_steps: int = 500, checkpoint: str | None = None, video: bool = True,
-           seed: int = 0) -> dict[str, Any]:
+           seed: int = 0, video_every: int = 1, pose_estimator: str = "none"
+           ) -> dict[str, Any]:
     """Play ``episode`` with the navigator and ``mapper``; write the log, record and GIF
-    under ``out``; returns the record."""
+    (every ``video_every``-th step) under ``out``; returns the record."""
     import gymnasium as gym  # noqa: PLC0415
 
     import pointnav_env  # noqa: F401, PLC0415 - registers the env
     from experiments.pointnav_video import EpisodeRecorder  # noqa: PLC0415
 
-    env_kwargs = {"episodes": [episode], "sensors": sensors_for([mapper]),
+    env_kwargs = {"episodes": [episode],
+                  "sensors": sensors_for([mapper], depth=pose_estimator.startswith("depth")),
                   "actuation_noise": noise,
                   "odometry_noise": noise if odometry_noise is None else odometry_noise,
                   "allow_sliding": sliding}
     spec = RunSpec(env_kwargs, {mapper: checkpoint} if checkpoint else {}, seed, max_steps,
-                   navigator=dict(nav or {}))
+                   navigator={**(nav or {}), "pose_estimator": pose_estimator,
+                              "odometry_noise": env_kwargs["odometry_noise"]})
     env = gym.make("IndoPointNav-v0", **env_kwargs, max_episode_steps=max_steps,
                    disable_env_checker=True)
     agent = build_agent(mapper, spec)
-    recorder = EpisodeRecorder(episode) if video else None
+    recorder = EpisodeRecorder(episode, every=video_every) if video else None
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     try:
