@@ -27,7 +27,7 @@ from typing import Any
 from experiments.layout_figures import qualitative_grid, timing_rows
 from experiments.report import write_table
 from indolayout.checkpoints import load_checkpoint
-from indolayout.data.dataset import IndoSceneDataset
+from indolayout.data.dataset import IndoSceneDataset, dataset_hash
 from indolayout.evaluate import evaluate_model
 from indolayout.models import MODELS as MODEL_SPECS
 from indolayout.weights import shipped_path
@@ -60,9 +60,12 @@ def checkpoint_for(name: str, a: argparse.Namespace) -> Path:
 
 
 def cached_eval(ckpt: Path, split: str, a: argparse.Namespace) -> dict[str, Any]:
-    """Evaluation of ``ckpt`` on ``split`` (from the cache when present)."""
+    """Evaluation of ``ckpt`` on ``split`` (from the cache when present). The cache is keyed
+    by the checkpoint's sha256, the split's manifest hash (a regenerated split is evaluated
+    again) and the sample count."""
     sha = hashlib.sha256(ckpt.read_bytes()).hexdigest()[:16]
-    key = f"{sha}_{split.replace('/', '-')}_{a.max_samples or 'all'}"
+    data_sha = dataset_hash(IndoSceneDataset(a.data, split))
+    key = f"{sha}_{split.replace('/', '-')}_{data_sha}_{a.max_samples or 'all'}"
     cache = Path(a.out) / "cache" / f"{key}.json"
     if cache.exists():
         res = json.loads(cache.read_text())
@@ -73,7 +76,8 @@ def cached_eval(ckpt: Path, split: str, a: argparse.Namespace) -> dict[str, Any]
     res = evaluate_model(blob["class"], model, ds, max_samples=a.max_samples,
                          batch_size=a.batch_size, progress=True,
                          desc=f"{blob['class']} {split}")
-    res.update({"checkpoint": str(ckpt), "sha256_16": sha, "model": blob["class"],
+    res.update({"checkpoint": str(ckpt), "sha256_16": sha, "dataset_hash": data_sha,
+                "model": blob["class"],
                 "split": split, "train_steps": blob["meta"].get("state", {}).get("step")})
     write_json(cache, res)
     return res

@@ -21,7 +21,6 @@ epoch's permutation and rank 0 validates, logs and writes checkpoints.
 from __future__ import annotations
 
 import csv
-import hashlib
 import json
 import math
 import signal
@@ -38,7 +37,7 @@ from tqdm import tqdm
 from indolayout import distributed as dist_utils
 from indolayout.checkpoints import (build_checkpoint_model, read_checkpoint, save_checkpoint,
                                     unpack_state)
-from indolayout.data.dataset import IndoSceneDataset
+from indolayout.data.dataset import IndoSceneDataset, dataset_hash
 from indolayout.evaluate import evaluate_model
 from indolayout.models import (PatchDiscriminator, build_model, get_spec,
                                load_torchvision_weights)
@@ -47,15 +46,6 @@ from indolayout.precision import autocast_context, resolve_precision
 from indolayout.train_config import (PRESETS, RESUME_KEYS, RESUME_LEGACY, TrainConfig,
                                      get_train_config, init_model, model_config, replace)
 from pointnav_env.provenance import provenance, write_json
-
-
-def dataset_hash(ds: IndoSceneDataset) -> str:
-    """sha256 (16 hex) of the manifests of the dataset's split folders."""
-    h = hashlib.sha256()
-    for folder in ds.split_folders:
-        m = folder / "manifest.json"
-        h.update(m.read_bytes() if m.exists() else str(folder).encode())
-    return h.hexdigest()[:16]
 
 
 def lr_factor(step: int, total: int, warmup: int) -> float:

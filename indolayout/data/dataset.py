@@ -36,6 +36,8 @@ into shared memory, so persistent DataLoader workers see it too.
 
 from __future__ import annotations
 
+import hashlib
+
 import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -281,3 +283,11 @@ def make_loader(dataset: Dataset, batch_size: int, shuffle: bool, workers: int, 
                       persistent_workers=workers > 0, pin_memory=False, drop_last=drop_last,
                       prefetch_factor=4 if workers > 0 else None)
 
+
+def dataset_hash(ds: IndoSceneDataset) -> str:
+    """sha256 (16 hex) of the manifests of the dataset's split folders."""
+    h = hashlib.sha256()
+    for folder in ds.split_folders:
+        m = folder / "manifest.json"
+        h.update(m.read_bytes() if m.exists() else str(folder).encode())
+    return h.hexdigest()[:16]
