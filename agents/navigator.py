@@ -35,14 +35,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agents.collision_marks import collision_patch_cells, mark_collision_patch
-from agents.depth_odometry import DepthOdometry
 from agents.global_map import global_grid, probs_to_channels, register
 from agents.local_policy import (MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, HeuristicLocalPolicy,
                                  LocalPolicy, PolicyContext, heading_error)
 from agents.mappers import Mapper
 from agents.navigator_config import POSE_ESTIMATORS, NavigatorConfig, navigator_config
 from agents.planner import Planner
-from agents.pose_correction import compose_increment, match_pose
+from agents.pose_estimation import PoseEstimator
 from pointnav_env import se2
 from pointnav_env.measures import STOP
 
@@ -105,9 +104,9 @@ class Navigator:
         self.rng = np.random.default_rng([self.seed, self.episodes] if seed is None
                                          else [self.seed, int(seed)])
         self.episodes += 1
-        self.odometry = (DepthOdometry(self.config.depth_odometry, self.config.odometry_noise)
-                         if self.config.pose_source.startswith("depth") else None)
-        self._odometry_prev: np.ndarray | None = None
+        cfg = self.config
+        self.pose_estimator = PoseEstimator(cfg.pose_source, cfg.map, cfg.pose_search,
+                                            cfg.depth_odometry, cfg.odometry_noise)
 
     # --- one step ---------------------------------------------------------------------
     def act(self, observation: dict[str, np.ndarray]) -> int:
@@ -150,26 +149,9 @@ class Navigator:
     # --- map ----------------------------------------------------------------------------
     def _estimate_pose(self, sensed: np.ndarray, local: np.ndarray,
                        observation: dict[str, np.ndarray]) -> np.ndarray:
-        """The pose sensor's reading (``pose_estimator="none"``); the depth odometry's
-        estimate (``"depth"``); or the corrected pose advanced by the sensor's increment
-        (``"scan"``) or the depth odometry's (``"depth+scan"``) and matched against the map
-        built so far."""
-        st = self.state
-        source = self.config.pose_source
-        if source.startswith("depth"):
-            if "depth" not in observation:
-                raise ValueError(f"pose_estimator={source!r} needs the env's depth sensor; "
-                                 "add 'depth' to the env's sensors")
-            visual = self.odometry.update(observation["depth"], sensed)
-            prev, self._odometry_prev = self._odometry_prev, visual
-            if source == "depth" or st.pose is None:
-                return visual if source == "depth" else sensed
-            predicted = compose_increment(st.pose, prev, visual)
-            return match_pose(st.global_map, self.grid, local, predicted, self.config.pose_search)
-        if source == "none" or st.pose is None:
-            return sensed
-        predicted = compose_increment(st.pose, st.sensed_pose, sensed)
-        return match_pose(st.global_map, self.grid, local, predicted, self.config.pose_search)
+        """The pose this step acts on (:class:`agents.pose_estimation.PoseEstimator`; the
+        scan sources match ``local`` against the navigator's global map)."""
+        return self.pose_estimator.update(observation, local, self.state.global_map)
 
     def _update_map(self, local: np.ndarray) -> None:
         st = self.state

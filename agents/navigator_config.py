@@ -11,9 +11,9 @@ from agents.depth_odometry import DepthOdometryConfig
 from agents.global_map import GlobalMapConfig
 from agents.planner import PlanConfig
 from agents.pose_correction import PoseCorrectionConfig
+from agents.pose_estimation import POSE_ESTIMATORS
 from pointnav_env.conventions import FORWARD_STEP, TURN_ANGLE_DEG
 
-POSE_ESTIMATORS = ("none", "scan", "depth", "depth+scan")
 
 
 @dataclass(frozen=True)
@@ -54,8 +54,9 @@ class NavigatorConfig:
     # odometry), "scan" (each local map matched against the global map,
     # agents.pose_correction) or "depth" (depth odometry fused with the odometry,
     # agents.depth_odometry; needs the depth sensor) or "depth+scan" (the depth odometry's
-    # increment predicts, the scan match corrects). pose_correction=True is the old
-    # spelling of "scan".
+    # increment predicts, the scan match corrects) or "depth+depthmap" (as depth+scan, but
+    # the depth projection is matched against a map of depth projections, not the mapper's
+    # maps; agents.pose_estimation). pose_correction=True is the old spelling of "scan".
     pose_estimator: str = "none"
     pose_correction: bool = False
     pose_search: PoseCorrectionConfig = field(default_factory=PoseCorrectionConfig)

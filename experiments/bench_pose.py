@@ -4,7 +4,9 @@ matcher and the depth odometry, on the same steps.
     python -m experiments.bench_pose --split val --trajectories 10 --steps 500 --noise 1
 
 ``depth+scan`` predicts each pose with the depth odometry's increment and corrects it by the
-scan match. Each trajectory walks a house of the split with LoCoBot actuation and odometry noise
+scan match; ``depth+depthmap`` matches the depth projection against a map of depth projections
+instead of the oracle local map (what a learned-mapper agent can use: it has no oracle map).
+Every estimator is :class:`agents.pose_estimation.PoseEstimator`, as the navigator runs it. Each trajectory walks a house of the split with LoCoBot actuation and odometry noise
 (``--noise``): the shortest-path follower toward the episode's goal, a random move instead
 in ``--random-prob`` of the steps (and instead of STOP), so the walks turn, detour and
 brush furniture as navigating agents do. Every estimator sees the same observations
@@ -28,14 +30,12 @@ from typing import Any
 
 import numpy as np
 
-from agents.depth_odometry import DepthOdometry
-from agents.global_map import GlobalMapConfig, global_grid, probs_to_channels, register
 from agents.mappers import one_hot
-from agents.pose_correction import PoseCorrectionConfig, compose_increment, match_pose
+from agents.pose_estimation import PoseEstimator
 from pointnav_env import se2
 from pointnav_env.provenance import provenance, write_json
 
-ESTIMATORS = ("odometry", "scan", "depth", "depth+scan")
+ESTIMATORS = ("odometry", "scan", "depth", "depth+scan", "depth+depthmap")
 
 
 @dataclass
@@ -50,37 +50,6 @@ class PoseBenchConfig:
     out: str = "results/pose"
 
 
-class _Scan:
-    """The scan-to-map matcher as the navigator runs it: predict with the odometry
-    increment, match the oracle local map against the map built so far, register."""
-
-    def __init__(self, odometry: DepthOdometry | None = None) -> None:
-        self.odometry = odometry  # predict with the depth odometry's increment instead
-        self.visual: np.ndarray | None = None
-        self.map_cfg = GlobalMapConfig()
-        self.grid = global_grid(self.map_cfg)
-        n = self.map_cfg.size
-        self.global_map = np.zeros((2, n, n), np.float32)
-        self.pose: np.ndarray | None = None
-        self.sensed: np.ndarray | None = None
-        self.search = PoseCorrectionConfig()
-
-    def update(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        sensed = np.asarray(obs["pose"], np.float64)
-        local = one_hot(obs["local_map"])
-        if self.odometry is not None:  # the depth odometry's reading replaces the sensor's
-            sensed = self.odometry.update(obs["depth"], obs["pose"]).copy()
-        if self.pose is None:
-            pose = sensed
-        else:
-            pose = match_pose(self.global_map, self.grid, local,
-                              compose_increment(self.pose, self.sensed, sensed), self.search)
-        register(self.global_map, probs_to_channels(local), tuple(pose), self.map_cfg,
-                 inplace=True)
-        self.pose, self.sensed = np.asarray(pose, np.float64), sensed
-        return self.pose
-
-
 def run_trajectory(env, seed: int, cfg: PoseBenchConfig) -> dict[str, Any]:
     """True and estimated poses (start frame) of one walk, and each estimator's time."""
     from pointnav_env.follower import ShortestPathFollower  # noqa: PLC0415
@@ -89,8 +58,10 @@ def run_trajectory(env, seed: int, cfg: PoseBenchConfig) -> dict[str, Any]:
     u = env.unwrapped
     obs, _ = env.reset(seed=seed)
     follower, rng = ShortestPathFollower(u), np.random.default_rng([cfg.seed, seed])
-    depth_vo, scan = DepthOdometry(noise_multiplier=max(cfg.noise, 1e-3)), _Scan()
-    fused = _Scan(DepthOdometry(noise_multiplier=max(cfg.noise, 1e-3)))
+    # the navigator's estimators; the scan sources keep a map of the oracle local maps (what
+    # the navigator's map is with the oracle mapper)
+    estimators = {name: PoseEstimator(name, odometry_noise=max(cfg.noise, 1e-3), own_map=True)
+                  for name in ESTIMATORS if name != "odometry"}
     poses: dict[str, list[np.ndarray]] = {k: [] for k in ("true", *ESTIMATORS)}
     seconds = dict.fromkeys(ESTIMATORS, 0.0)
     for _ in range(cfg.steps):
@@ -98,11 +69,10 @@ def run_trajectory(env, seed: int, cfg: PoseBenchConfig) -> dict[str, Any]:
         poses["true"].append(pose_in_start_frame(a.x, a.y, a.yaw,
                                                  episode_start(u.episode)).astype(np.float64))
         poses["odometry"].append(np.asarray(obs["pose"], np.float64))
-        for name, fn in (("scan", lambda: scan.update(obs)),
-                         ("depth", lambda: depth_vo.update(obs["depth"], obs["pose"])),
-                         ("depth+scan", lambda: fused.update(obs))):
+        local = one_hot(obs["local_map"])
+        for name, estimator in estimators.items():
             t0 = time.perf_counter()
-            poses[name].append(np.array(fn(), np.float64))
+            poses[name].append(np.array(estimator.update(obs, local), np.float64))
             seconds[name] += time.perf_counter() - t0
         action = follower.act()
         if action == 0 or rng.random() < cfg.random_prob:

@@ -1,0 +1,117 @@
+"""The pose the navigator believes, from the pose sensor (noisy odometry), the depth image and
+the local maps: one class for every ``pose_estimator`` of :class:`agents.navigator_config.
+NavigatorConfig`, used by the navigator and by ``experiments.bench_pose``.
+
+Sources (the increment predicts, a match corrects):
+
+* ``none``: the pose sensor's reading.
+* ``scan``: the last estimate advanced by the odometry increment, then the mapper's local map
+  matched against the map built so far (:func:`agents.pose_correction.match_pose`).
+* ``depth``: :class:`agents.depth_odometry.DepthOdometry` (depth scans fused with odometry).
+* ``depth+scan``: the depth odometry's increment predicts, the scan match corrects.
+* ``depth+depthmap``: as ``depth+scan``, but what is matched is the **depth projection's**
+  local map (:class:`agents.mappers.DepthMapper`) against a map of depth projections the
+  estimator keeps for itself, at its own estimates. A learned mapper's predicted map is
+  neither matched nor matched against: its guesses (amodal cells, a wrong wall) move the
+  estimate when they are matched against earlier guesses (``depth+scan`` with IndoLayout:
+  0.53 m median pose error at STOP, README "Noise").
+
+Frames: every pose is (x, y, yaw) in the episode's start frame, metres and radians; local
+maps are (3, 128, 128) class probabilities in the egocentric frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from agents.depth_odometry import DepthOdometry, DepthOdometryConfig
+from agents.global_map import GlobalMapConfig, global_grid, probs_to_channels, register
+from agents.pose_correction import PoseCorrectionConfig, compose_increment, match_pose
+
+POSE_ESTIMATORS = ("none", "scan", "depth", "depth+scan", "depth+depthmap")
+
+
+class PoseEstimator:
+    """``reset()`` per episode, then ``update(...)`` once per step, before the step's map
+    update.
+
+    Args:
+        source: one of :data:`POSE_ESTIMATORS`.
+        map_cfg: the geometry (and aggregation) of the maps matched against.
+        search: the scan match's search window and thresholds.
+        depth_odometry: the depth odometry's rules; ``odometry_noise``: the odometry noise
+            multiplier its prior assumes.
+        own_map: for ``scan`` / ``depth+scan``, keep a map of the local maps given to
+            :meth:`update` (registered at the estimates) instead of matching against the
+            caller's; the navigator passes its global map, the benchmark has none.
+    """
+
+    def __init__(self, source: str = "none", map_cfg: GlobalMapConfig | None = None,
+                 search: PoseCorrectionConfig | None = None,
+                 depth_odometry: DepthOdometryConfig | None = None,
+                 odometry_noise: float = 1.0, own_map: bool = False) -> None:
+        if source not in POSE_ESTIMATORS:
+            raise ValueError(f"unknown pose_estimator {source!r}; valid: "
+                             f"{', '.join(POSE_ESTIMATORS)}")
+        self.source = source
+        self.map_cfg = map_cfg or GlobalMapConfig()
+        self.grid = global_grid(self.map_cfg)
+        self.search = search or PoseCorrectionConfig()
+        self.depth_odometry_cfg = depth_odometry or DepthOdometryConfig()
+        self.odometry_noise = float(odometry_noise)
+        self.own_map = bool(own_map) or source == "depth+depthmap"
+        self.reset()
+
+    @property
+    def needs_depth(self) -> bool:
+        return self.source.startswith("depth")
+
+    def reset(self) -> None:
+        """A new episode: no estimate, empty maps, a fresh depth odometry."""
+        self.pose: np.ndarray | None = None      # (3,) the last estimate
+        self.reading: np.ndarray | None = None   # (3,) the increment source's last reading
+        self.odometry = (DepthOdometry(self.depth_odometry_cfg, self.odometry_noise)
+                         if self.needs_depth else None)
+        n = self.map_cfg.size
+        self.map = np.zeros((2, n, n), np.float32) if self.own_map else None
+        self._depth_mapper = None
+        if self.source == "depth+depthmap":
+            from agents.mappers import DepthMapper  # noqa: PLC0415 - mappers import torch lazily
+
+            self._depth_mapper = DepthMapper()
+
+    def update(self, observation: dict[str, np.ndarray], local: np.ndarray | None = None,
+               global_map: np.ndarray | None = None) -> np.ndarray:
+        """This step's pose estimate (3,) float64.
+
+        Args:
+            observation: the env's observation; reads ``pose`` (and ``depth`` for the depth
+                sources).
+            local: (3, 128, 128) the mapper's local map (``scan`` / ``depth+scan``).
+            global_map: (2, N, N) the map to match against when not ``own_map``.
+        """
+        sensed = np.asarray(observation["pose"], np.float64)
+        if self.needs_depth and "depth" not in observation:
+            raise ValueError(f"pose_estimator={self.source!r} needs the env's depth sensor; "
+                             "add 'depth' to the env's sensors")
+        reading = (np.array(self.odometry.update(observation["depth"], sensed), np.float64)
+                   if self.odometry is not None else sensed)
+        if self.source in ("none", "depth"):
+            pose = reading
+        else:
+            matched = (self._depth_mapper.predict(observation) if self._depth_mapper is not None
+                       else local)
+            if matched is None:
+                raise ValueError(f"pose_estimator={self.source!r} needs the step's local map")
+            if self.pose is None:
+                pose = reading
+            else:
+                against = self.map if self.own_map else global_map
+                pose = match_pose(against, self.grid, matched,
+                                  compose_increment(self.pose, self.reading, reading),
+                                  self.search)
+            if self.own_map:
+                register(self.map, probs_to_channels(matched), tuple(pose), self.map_cfg,
+                         inplace=True)
+        self.pose, self.reading = np.asarray(pose, np.float64), reading
+        return self.pose
