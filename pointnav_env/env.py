@@ -129,7 +129,8 @@ class IndoPointNavEnv(gym.Env):
         return EpisodeGenerator(ids, rules, per_scene, balanced)
 
     # --- Gymnasium API ------------------------------------------------------------------
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         super().reset(seed=seed)
         if seed is not None:
             self._source.restart()
@@ -161,7 +162,8 @@ class IndoPointNavEnv(gym.Env):
         self._trajectory = [tuple(start)]
         self._path = None
 
-    def step(self, action):
+    def step(self, action: int | np.integer
+             ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         if self._done:
             raise RuntimeError("the episode has ended; call reset() before step()")
         if not self.action_space.contains(action):
@@ -231,7 +233,7 @@ class IndoPointNavEnv(gym.Env):
         for oracles, followers and evaluation."""
         return self._sim
 
-    def render(self):
+    def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
         from pointnav_env.env_render import compose_frame, topdown_image  # noqa: PLC0415

@@ -120,7 +120,8 @@ class WaypointEnv(gym.Env):
                     return start, float(rng.uniform(-math.pi, math.pi)), goal
         raise RuntimeError("could not sample a waypoint episode; is the scene navigable?")
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         super().reset(seed=seed)
         self._k = int(self.np_random.integers(len(self.navmaps)))
         start, yaw, goal = self._sample()
@@ -150,7 +151,8 @@ class WaypointEnv(gym.Env):
         self.pose = (x, y, float(wrap_angle(yaw + dyaw)))
         return hit
 
-    def step(self, action):
+    def step(self, action: int | np.integer
+             ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         if not self.action_space.contains(action):
             raise ValueError(f"invalid action {action!r}; valid: 0 MOVE_FORWARD, 1 TURN_LEFT, "
                              "2 TURN_RIGHT")
