@@ -1,6 +1,6 @@
 """Benchmark of PointNav evaluation throughput: agent steps per second with 1 and 2 workers.
 
-``python -m experiments.bench_pointnav [--mapper indolayout] [--episodes 6] [--out results/bench_pointnav.json]``
+``python -m experiments.bench_pointnav [--mapper indolayout] [--episodes 16] [--out results/bench_pointnav.json]``
 
 Runs the same episodes (the main job's shipped val episodes, the first ``--episodes`` of
 them) with the navigator and ``--mapper`` through :func:`experiments.pointnav_runner.run_tasks`
@@ -14,9 +14,11 @@ the first finished episode), their ratios, and how many cores the machine kept b
 * ``1 worker, 1 thread``: one pooled worker with one torch and one llvmpipe thread;
 * ``2 workers``: ``--workers 2``, the cores shared out (one thread each on 2 cores).
 
-The ratio ``2 workers / 1 worker`` is what a user gains from ``--workers 2``; it cannot
-exceed (cores) / (cores one worker already keeps busy). ``2 workers / 1 worker, 1 thread``
-is the parallel efficiency of the pool at equal threads per worker.
+The ratio ``2 workers / 1 worker`` is what a user gains from ``--workers 2``; ``2 workers /
+1 worker, 1 thread`` is the pool's scaling at equal threads per worker. Episodes are cut at
+``--max-steps`` (default 60) so that the timed tasks are of similar length: with a few long
+ones, the last episode runs alone while the other worker idles, which measures the tail, not
+the throughput (6 episodes of up to 120 steps kept only 1.69 of 2 cores busy with 2 workers).
 """
 
 from __future__ import annotations
@@ -43,9 +45,9 @@ SETTINGS = {  # name: (workers, threads per worker or None for the default, pool
 @dataclass
 class PointNavBenchConfig:
     mapper: str = "indolayout"
-    episodes: int = 6
+    episodes: int = 16
     settings: tuple[str, ...] = tuple(SETTINGS)
-    max_steps: int = 120
+    max_steps: int = 60
     out: str = "results/bench_pointnav.json"
 
 
@@ -108,15 +110,10 @@ def main(argv: list[str] | None = None) -> int:
     rate = {k: r["steps_per_s"] for k, r in rows.items()}
     ratios = {"2 workers / 1 worker": rate["2 workers"] / rate["1 worker"],
               "2 workers / 1 worker, 1 thread": rate["2 workers"] / rate["1 worker, 1 thread"]}
-    one = rows["1 worker"]["cores_busy"]
-    bound = (os.cpu_count() or 1) / one if one else None
     for k, v in ratios.items():
         print(f"{k}: {v:.2f}x")
-    if bound is not None:
-        print(f"bound on 2 workers / 1 worker from the cores one worker keeps busy: {bound:.2f}x")
     write_json(cfg.out, {"rows": list(rows.values()), "ratios": ratios,
-                         "ratio": ratios["2 workers / 1 worker"], "ratio_bound": bound,
-                         **provenance(asdict(cfg))})
+                         "ratio": ratios["2 workers / 1 worker"], **provenance(asdict(cfg))})
     print(f"wrote {cfg.out}")
     return 0
 
