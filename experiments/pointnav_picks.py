@@ -33,7 +33,7 @@ from experiments.pointnav_summary import read_records
 from pointnav_env.episodes import load_episodes
 from pointnav_env.provenance import write_json
 
-GIF_FRAMES = 125  # at most this many frames per GIF (every k-th step of a long episode)
+GIF_FRAMES = 60  # at most this many frames per GIF (every k-th step of a long episode)
 
 
 def pick(records: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:

@@ -6,8 +6,8 @@ from pathlib import Path
 from typing import Any
 
 import cv2
-import imageio.v2 as imageio
 import numpy as np
+from PIL import Image
 
 from pointnav_env.episodes import PointNavEpisode
 
@@ -80,5 +80,17 @@ class EpisodeRecorder:
     def save(self, path: Path) -> Path:
         path.parent.mkdir(parents=True, exist_ok=True)
         frames = self.frames[::self.every] or [np.zeros((PANEL, 3 * PANEL, 3), np.uint8)]
-        imageio.mimsave(path, frames, duration=0.12, loop=0)
+        save_gif(path, frames)
         return path
+
+
+def save_gif(path: Path, frames: list[np.ndarray], seconds_per_frame: float = 0.12,
+             colours: int = 64) -> Path:
+    """Write RGB frames (H, W, 3) uint8 as a looping GIF, each frame reduced to ``colours``
+    colours (median cut; the maps use a handful, the camera view the rest) and the file
+    optimised by Pillow: about a third of a 256-colour GIF's size."""
+    images = [Image.fromarray(np.ascontiguousarray(f)).quantize(
+        colors=colours, method=Image.Quantize.MEDIANCUT) for f in frames]
+    images[0].save(path, save_all=True, append_images=images[1:], optimize=True,
+                   duration=int(round(1000 * seconds_per_frame)), loop=0)
+    return path

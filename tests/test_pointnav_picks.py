@@ -40,3 +40,17 @@ def test_picked_replays_reproduce_a_noisy_run(tmp_path):
     assert picks and all(p["reproduced"] for p in picks)
     for p in picks:
         assert (out / "picked" / f"oracle_{p['kind']}" / "episode.gif").stat().st_size > 1000
+
+
+def test_gifs_keep_every_frame_with_a_small_palette(tmp_path):
+    import numpy as np
+    from PIL import Image, ImageSequence
+
+    from experiments.pointnav_video import save_gif
+
+    rng = np.random.default_rng(0)
+    frames = [rng.integers(0, 256, (24, 36, 3), dtype=np.uint8) for _ in range(4)]
+    im = Image.open(save_gif(tmp_path / "a.gif", frames, colours=16))
+    got = [f.convert("RGB") for f in ImageSequence.Iterator(im)]
+    assert len(got) == 4 and got[0].size == (36, 24)
+    assert all(len(f.getcolors(256) or []) <= 16 for f in got)
