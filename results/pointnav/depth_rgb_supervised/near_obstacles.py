@@ -1,19 +1,51 @@
-import numpy as np, sys
-from agents.mappers import make_mapper
+"""Why depth_rgb (supervised) boxes the agent in: predicted obstacles just ahead of the body.
+
+    python results/pointnav/depth_rgb_supervised/near_obstacles.py
+
+On 120 frames spread over main/val: the share of the 0.5 x 0.5 m in front of the body that the
+projection of (a) the true depth, (b) the network's depth, (c) the network's depth with its
+outer 8-pixel border replaced by the true depth marks occupied, and the share of frames with
+any such cell. (c) tells whether the border is where the near obstacles come from.
+"""
+
+import numpy as np
+import torch
+
+from indolayout.checkpoints import load_checkpoint
 from indolayout.data.dataset import IndoSceneDataset
 from pointnav_env.local_maps import visible_local_map
+
 ds = IndoSceneDataset("data/indoscene", "main/val", with_depth=True)
-m = make_mapper("depth_rgb", checkpoint="indolayout/weights/depth_rgb_supervised.pt", precision="fp32")
+model, _ = load_checkpoint("indolayout/weights/depth_rgb_supervised.pt")
+model = model.float().eval()
 idx = np.linspace(0, len(ds) - 1, 120).astype(int)
-near = slice(128 - 20, 128)  # rows within 0.5 m ahead of the camera (0.025 m cells)
-cols = slice(64 - 10, 64 + 10)  # the 0.5 m wide corridor in front of the body
-pred_occ, true_occ, pred_free_true_occ, rel_err_bottom = [], [], [], []
+near, cols = slice(128 - 20, 128), slice(64 - 10, 64 + 10)  # 0.025 m cells
+shares = {"true depth": [], "predicted": [], "predicted, true border": []}
 for i in idx:
     item = ds[int(i)]
-    rgb = (item["rgb"].permute(1, 2, 0).numpy() * 255).round().astype(np.uint8)
-    depth = item["depth"][0].numpy()
-    probs = m.predict({"rgb": rgb})
-    pred = probs.argmax(0)
-    true = visible_local_map(depth)
-    pred_occ.append((pred[near, cols] == 1).mean()); true_occ.append((true[near, cols] == 1).mean())
-print(f"frames {len(idx)}: occupied share of the 0.5 x 0.5 m in front of the body: predicted {np.mean(pred_occ):.3f}, from true depth {np.mean(true_occ):.3f}; frames with any predicted occupied cell there {np.mean(np.array(pred_occ) > 0):.2f} vs true {np.mean(np.array(true_occ) > 0):.2f}")
+    true = item["depth"][0].numpy()
+    with torch.no_grad():
+        pred = model.predict_depth(item["rgb"][None])[0, 0].numpy()
+    mixed = true.copy()
+    mixed[8:-8, 8:-8] = pred[8:-8, 8:-8]
+    for name, d in (("true depth", true), ("predicted", pred), ("predicted, true border", mixed)):
+        shares[name].append((visible_local_map(d)[near, cols] == 1).mean())
+for name, v in shares.items():
+    v = np.array(v)
+    print(f"{name}: occupied share {v.mean():.3f}, frames with any {np.mean(v > 0):.2f}")
+
+# where the too-near pixels are: median predicted / true depth by image band (rows)
+ratios = {"top third": [], "middle third": [], "bottom third": []}
+for i in idx:
+    item = ds[int(i)]
+    true = item["depth"][0].numpy()
+    with torch.no_grad():
+        pred = model.predict_depth(item["rgb"][None])[0, 0].numpy()
+    ok = true > 0.1
+    for name, rows in zip(ratios, (slice(0, 43), slice(43, 86), slice(86, 128))):
+        m = ok[rows]
+        if m.any():
+            ratios[name].append(np.median(pred[rows][m] / true[rows][m]))
+for name, v in ratios.items():
+    print(f"{name}: median predicted / true depth {np.median(v):.3f} "
+          f"(10th percentile over frames {np.percentile(v, 10):.3f})")
