@@ -206,7 +206,7 @@ def test_torchrun_ddp_two_processes(toy_layout_root, tmp_path):
 
     out = tmp_path / "ddp"
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2",
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2",
            "-m", "experiments.train_mapper", "--preset", "tiny", "--data", str(toy_layout_root),
            "--out", str(out), "--no-progress"]
     res = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300,
