@@ -93,6 +93,9 @@ class Navigator:
         self.local_policy = local_policy or HeuristicLocalPolicy(self.config.turn_angle_deg)
         self.seed = int(seed)
         self.episodes = 0
+        cfg = self.config
+        self.pose_estimator = PoseEstimator(cfg.pose_source, cfg.map, cfg.pose_search,
+                                            cfg.depth_odometry, cfg.odometry_noise)
         self.reset()
 
     def reset(self, seed: int | None = None) -> None:
@@ -104,9 +107,7 @@ class Navigator:
         self.rng = np.random.default_rng([self.seed, self.episodes] if seed is None
                                          else [self.seed, int(seed)])
         self.episodes += 1
-        cfg = self.config
-        self.pose_estimator = PoseEstimator(cfg.pose_source, cfg.map, cfg.pose_search,
-                                            cfg.depth_odometry, cfg.odometry_noise)
+        self.pose_estimator.reset()
 
     # --- one step ---------------------------------------------------------------------
     def act(self, observation: dict[str, np.ndarray]) -> int:

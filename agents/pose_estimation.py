@@ -60,6 +60,11 @@ class PoseEstimator:
         self.depth_odometry_cfg = depth_odometry or DepthOdometryConfig()
         self.odometry_noise = float(odometry_noise)
         self.own_map = bool(own_map) or source == "depth+depthmap"
+        self._depth_mapper = None
+        if source == "depth+depthmap":
+            from agents.mappers import DepthMapper  # noqa: PLC0415 - mappers import torch lazily
+
+            self._depth_mapper = DepthMapper()
         self.reset()
 
     @property
@@ -74,11 +79,6 @@ class PoseEstimator:
                          if self.needs_depth else None)
         n = self.map_cfg.size
         self.map = np.zeros((2, n, n), np.float32) if self.own_map else None
-        self._depth_mapper = None
-        if self.source == "depth+depthmap":
-            from agents.mappers import DepthMapper  # noqa: PLC0415 - mappers import torch lazily
-
-            self._depth_mapper = DepthMapper()
 
     def update(self, observation: dict[str, np.ndarray], local: np.ndarray | None = None,
                global_map: np.ndarray | None = None) -> np.ndarray:
