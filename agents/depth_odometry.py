@@ -20,6 +20,12 @@ odometry, ``python -m experiments.bench_pose``):
    from accumulating every step; a new keyframe is taken when the agent has moved more than
    ``keyframe_distance`` or turned more than ``keyframe_angle_deg`` from it, or when fewer
    than ``min_pairs`` correspondences remain.
+4. **Submap** (``submap_keyframes`` > 0, the ``depth+submap`` estimator). Instead of the last
+   keyframe alone, each scan is matched against the union of the last ``submap_keyframes``
+   keyframes' scans, placed in the start frame at their estimated poses, with the last
+   estimate advanced by this step's odometry increment as the prior (one step's noise). A
+   turn in place or a return to a place seen a few keyframes ago is then matched against
+   the scans seen there, instead of chaining keyframe to keyframe, whose errors add up.
 
 Frames: poses (x, y, yaw) in the episode's start frame, as the ``pose`` sensor gives them;
 increments via :mod:`pointnav_env.se2`.
@@ -58,6 +64,7 @@ class DepthOdometryConfig:
     min_pairs: int = 40               # fewer: keep the prior and take a new keyframe
     keyframe_distance: float = 0.75   # m
     keyframe_angle_deg: float = 30.0
+    submap_keyframes: int = 0         # > 0: match against this many recent keyframes (step 4)
     hfov_deg: float = HFOV_DEG
     camera_height: float = CAMERA_HEIGHT
 
@@ -66,6 +73,8 @@ class DepthOdometryConfig:
                 min(self.prior_std) <= 0:
             raise ValueError("max_range, voxel, point_std, max_pair_distance and prior_std "
                              "must be positive")
+        if self.submap_keyframes < 0:
+            raise ValueError(f"submap_keyframes must be >= 0, got {self.submap_keyframes}")
 
 
 def planar_scan(depth: np.ndarray, config: DepthOdometryConfig | None = None) -> np.ndarray:
@@ -121,14 +130,30 @@ class DepthOdometry:
     last_pairs: int = 0
     _key: _Keyframe | None = None
     _last_sensed: np.ndarray | None = None
+    _submap: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
+    _submap_key: _Keyframe | None = None
 
     def reset(self) -> None:
         self.pose, self._key, self.last_pairs, self._last_sensed = None, None, 0, None
+        self._submap, self._submap_key = [], None
 
     def _keyframe(self, pose: np.ndarray, sensed: np.ndarray, scan: np.ndarray) -> None:
-        self._key = _Keyframe(pose.copy(), sensed.copy(), scan,
-                              scan_normals(scan, self.config.normal_neighbours),
+        normals = scan_normals(scan, self.config.normal_neighbours)
+        self._key = _Keyframe(pose.copy(), sensed.copy(), scan, normals,
                               cKDTree(scan) if len(scan) else None)
+        if self.config.submap_keyframes > 0:
+            # the scan and its normals in the start frame, at the keyframe's estimated pose
+            cos, sin = math.cos(pose[2]), math.sin(pose[2])
+            rot = np.array([[cos, sin], [-sin, cos]])       # row vectors: p @ rot = R p
+            if len(scan):
+                self._submap.append((scan @ rot + pose[:2], normals @ rot))
+            self._submap = self._submap[-self.config.submap_keyframes:]
+            if self._submap:
+                pts = np.concatenate([p for p, _ in self._submap])
+                nrm = np.concatenate([n for _, n in self._submap])
+                self._submap_key = _Keyframe(np.zeros(3), np.zeros(3), pts, nrm, cKDTree(pts))
+            else:
+                self._submap_key = None
 
     def update(self, depth: np.ndarray, sensed: np.ndarray) -> np.ndarray:
         """The estimated pose (3,) for this step from its depth image (H, W[, 1]) m and the
@@ -140,12 +165,16 @@ class DepthOdometry:
             self._keyframe(self.pose, sensed, scan)
             return self.pose
         key = self._key
-        prior = se2.relative(key.sensed, sensed)         # odometry increment since the key
-        # start from the last estimate advanced by this step's odometry increment: closer
-        # than the prior, whose error grows with the steps since the keyframe
-        guess = se2.relative(key.pose, se2.compose(self.pose,
-                                                   se2.relative(self._last_sensed, sensed)))
-        inc, self.last_pairs = self.match(key, scan, prior, guess)
+        predicted = se2.compose(self.pose, se2.relative(self._last_sensed, sensed))
+        if self._submap_key is not None:
+            # the submap is in the start frame: the prior is the prediction, one step's noise
+            pose, self.last_pairs = self.match(self._submap_key, scan, predicted, steps=1.0)
+            inc = se2.relative(key.pose, pose)
+        else:
+            prior = se2.relative(key.sensed, sensed)     # odometry increment since the key
+            # start from the last estimate advanced by this step's odometry increment:
+            # closer than the prior, whose error grows with the steps since the keyframe
+            inc, self.last_pairs = self.match(key, scan, prior, se2.relative(key.pose, predicted))
         self.pose, self._last_sensed = se2.compose(key.pose, inc), sensed.copy()
         c = self.config
         if (math.hypot(inc[0], inc[1]) > c.keyframe_distance
@@ -155,16 +184,19 @@ class DepthOdometry:
         return self.pose
 
     def match(self, key: _Keyframe, scan: np.ndarray, prior: np.ndarray,
-              guess: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+              guess: np.ndarray | None = None, steps: float | None = None
+              ) -> tuple[np.ndarray, int]:
         """The MAP increment (3,) of ``scan``'s frame in the keyframe's frame, and the
         number of correspondences used at the last iteration. ``guess`` (default: the
         prior) starts the iterations; the correspondence gate shrinks from 3x to 1x
         ``max_pair_distance`` over the first third of them. The prior's std grows with the
-        steps since the keyframe (random walk), estimated from its size."""
+        steps since the keyframe (random walk): ``steps``, estimated from the prior's size
+        when not given."""
         c = self.config
         xi = np.asarray(prior if guess is None else guess, np.float64).copy()
-        steps = max(1.0, math.hypot(prior[0], prior[1]) / 0.25 + abs(prior[2])
-                    / math.radians(10.0))
+        if steps is None:
+            steps = max(1.0, math.hypot(prior[0], prior[1]) / 0.25 + abs(prior[2])
+                        / math.radians(10.0))
         std = np.array([c.prior_std[0], c.prior_std[1], math.radians(c.prior_std[2])]) * \
             max(self.noise_multiplier, 1e-3) * math.sqrt(steps)
         w_prior = np.diag(1.0 / std ** 2)

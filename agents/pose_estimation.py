@@ -15,6 +15,13 @@ Sources (the increment predicts, a match corrects):
   neither matched nor matched against: its guesses (amodal cells, a wrong wall) move the
   estimate when they are matched against earlier guesses (``depth+scan`` with IndoLayout:
   0.53 m median pose error at STOP, README "Noise").
+* ``depth+submap``: the depth odometry matched against a submap of its last
+  :data:`SUBMAP_KEYFRAMES` keyframes' scans instead of the last keyframe alone
+  (:class:`agents.depth_odometry.DepthOdometry`, step 4): fine 2 cm points, never a
+  mapper's prediction.
+* ``learned``: the odometry increments, each corrected by a small CNN from the two frames'
+  depth scans (:mod:`agents.learned_pose`, as ANS / OccAnt's pose estimators; shipped
+  weights ``agents/weights/pose_net.pt``).
 
 Frames: every pose is (x, y, yaw) in the episode's start frame, metres and radians; local
 maps are (3, 128, 128) class probabilities in the egocentric frame.
@@ -22,13 +29,22 @@ maps are (3, 128, 128) class probabilities in the egocentric frame.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from agents.depth_odometry import DepthOdometry, DepthOdometryConfig
 from agents.global_map import GlobalMapConfig, global_grid, probs_to_channels, register
 from agents.pose_correction import PoseCorrectionConfig, compose_increment, match_pose
 
-POSE_ESTIMATORS = ("none", "scan", "depth", "depth+scan", "depth+depthmap")
+POSE_ESTIMATORS = ("none", "scan", "depth", "depth+scan", "depth+depthmap", "depth+submap",
+                   "learned")
+SUBMAP_KEYFRAMES = 20  # chosen on train walks (README, "Pose estimators")
+
+
+def needs_depth(source: str) -> bool:
+    """Whether the pose estimator ``source`` reads the env's depth sensor."""
+    return source.startswith("depth") or source == "learned"
 
 
 class PoseEstimator:
@@ -44,12 +60,14 @@ class PoseEstimator:
         own_map: for ``scan`` / ``depth+scan``, keep a map of the local maps given to
             :meth:`update` (registered at the estimates) instead of matching against the
             caller's; the navigator passes its global map, the benchmark has none.
+        learned_weights: the ``learned`` source's network (default: the shipped one).
     """
 
     def __init__(self, source: str = "none", map_cfg: GlobalMapConfig | None = None,
                  search: PoseCorrectionConfig | None = None,
                  depth_odometry: DepthOdometryConfig | None = None,
-                 odometry_noise: float = 1.0, own_map: bool = False) -> None:
+                 odometry_noise: float = 1.0, own_map: bool = False,
+                 learned_weights: str | None = None) -> None:
         if source not in POSE_ESTIMATORS:
             raise ValueError(f"unknown pose_estimator {source!r}; valid: "
                              f"{', '.join(POSE_ESTIMATORS)}")
@@ -58,9 +76,14 @@ class PoseEstimator:
         self.grid = global_grid(self.map_cfg)
         self.search = search or PoseCorrectionConfig()
         self.depth_odometry_cfg = depth_odometry or DepthOdometryConfig()
+        if source == "depth+submap" and self.depth_odometry_cfg.submap_keyframes == 0:
+            self.depth_odometry_cfg = replace(self.depth_odometry_cfg,
+                                              submap_keyframes=SUBMAP_KEYFRAMES)
         self.odometry_noise = float(odometry_noise)
         self.own_map = bool(own_map) or source == "depth+depthmap"
         self._depth_mapper = None
+        self._learned = None
+        self.learned_weights = learned_weights
         if source == "depth+depthmap":
             from agents.mappers import DepthMapper  # noqa: PLC0415 - mappers import torch lazily
 
@@ -69,14 +92,22 @@ class PoseEstimator:
 
     @property
     def needs_depth(self) -> bool:
-        return self.source.startswith("depth")
+        return needs_depth(self.source)
 
     def reset(self) -> None:
         """A new episode: no estimate, empty maps, a fresh depth odometry."""
         self.pose: np.ndarray | None = None      # (3,) the last estimate
         self.reading: np.ndarray | None = None   # (3,) the increment source's last reading
-        self.odometry = (DepthOdometry(self.depth_odometry_cfg, self.odometry_noise)
-                         if self.needs_depth else None)
+        if self.source == "learned":
+            if self._learned is None:
+                from agents.learned_pose import LearnedOdometry  # noqa: PLC0415 - torch
+
+                self._learned = LearnedOdometry(self.learned_weights)
+            self._learned.reset()
+            self.odometry = self._learned
+        else:
+            self.odometry = (DepthOdometry(self.depth_odometry_cfg, self.odometry_noise)
+                             if self.needs_depth else None)
         n = self.map_cfg.size
         self.map = np.zeros((2, n, n), np.float32) if self.own_map else None
 
@@ -96,7 +127,7 @@ class PoseEstimator:
                              "add 'depth' to the env's sensors")
         reading = (np.array(self.odometry.update(observation["depth"], sensed), np.float64)
                    if self.odometry is not None else sensed)
-        if self.source in ("none", "depth"):
+        if self.source in ("none", "depth", "depth+submap", "learned"):
             pose = reading
         else:
             matched = (self._depth_mapper.predict(observation) if self._depth_mapper is not None

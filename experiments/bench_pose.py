@@ -3,6 +3,9 @@ matcher and the depth odometry, on the same steps.
 
     python -m experiments.bench_pose --split val --trajectories 10 --steps 500 --noise 1
 
+``learned`` corrects each odometry increment with a CNN on the two frames' depth scans
+(:mod:`agents.learned_pose`, trained on `train` walks by ``experiments.train_pose``);
+``depth+submap`` matches each depth scan against the recent keyframes' scans.
 ``depth+scan`` predicts each pose with the depth odometry's increment and corrects it by the
 scan match; ``depth+depthmap`` matches the depth projection against a map of depth projections
 instead of the oracle local map (what a learned-mapper agent can use: it has no oracle map).
@@ -30,12 +33,14 @@ from typing import Any
 
 import numpy as np
 
+from agents.depth_odometry import DepthOdometryConfig
 from agents.mappers import one_hot
 from agents.pose_estimation import PoseEstimator
 from pointnav_env import se2
 from pointnav_env.provenance import provenance, write_json
 
-ESTIMATORS = ("odometry", "scan", "depth", "depth+scan", "depth+depthmap")
+ESTIMATORS = ("odometry", "scan", "depth", "depth+scan", "depth+depthmap", "depth+submap",
+              "learned")
 
 
 @dataclass
@@ -48,6 +53,15 @@ class PoseBenchConfig:
     random_prob: float = 0.2
     seed: int = 0
     out: str = "results/pose"
+    estimators: str = ",".join(ESTIMATORS)  # comma-separated subset
+    submap_keyframes: int = 0  # 0: agents.pose_estimation.SUBMAP_KEYFRAMES
+
+    def names(self) -> tuple[str, ...]:
+        names = tuple(n.strip() for n in self.estimators.split(",") if n.strip())
+        unknown = [n for n in names if n not in ESTIMATORS]
+        if unknown or not names:
+            raise ValueError(f"unknown estimators {unknown}; valid: {', '.join(ESTIMATORS)}")
+        return names
 
 
 def run_trajectory(env, seed: int, cfg: PoseBenchConfig) -> dict[str, Any]:
@@ -60,10 +74,15 @@ def run_trajectory(env, seed: int, cfg: PoseBenchConfig) -> dict[str, Any]:
     follower, rng = ShortestPathFollower(u), np.random.default_rng([cfg.seed, seed])
     # the navigator's estimators; the scan sources keep a map of the oracle local maps (what
     # the navigator's map is with the oracle mapper)
-    estimators = {name: PoseEstimator(name, odometry_noise=max(cfg.noise, 1e-3), own_map=True)
-                  for name in ESTIMATORS if name != "odometry"}
-    poses: dict[str, list[np.ndarray]] = {k: [] for k in ("true", *ESTIMATORS)}
-    seconds = dict.fromkeys(ESTIMATORS, 0.0)
+    names = cfg.names()
+    odometry_cfg = (DepthOdometryConfig(submap_keyframes=cfg.submap_keyframes)
+                    if cfg.submap_keyframes else None)
+    estimators = {name: PoseEstimator(name, odometry_noise=max(cfg.noise, 1e-3), own_map=True,
+                                      depth_odometry=odometry_cfg if name == "depth+submap"
+                                      else None)
+                  for name in names if name != "odometry"}
+    poses: dict[str, list[np.ndarray]] = {k: [] for k in ("true", "odometry", *names)}
+    seconds = dict.fromkeys(names, 0.0)
     for _ in range(cfg.steps):
         a = u.sim.agent
         poses["true"].append(pose_in_start_frame(a.x, a.y, a.yaw,
@@ -99,7 +118,7 @@ def errors(true: np.ndarray, est: np.ndarray) -> dict[str, np.ndarray]:
 
 def summarise(runs: list[dict[str, Any]], cfg: PoseBenchConfig) -> list[dict[str, Any]]:
     rows = []
-    for name in ESTIMATORS:
+    for name in cfg.names():
         errs = [errors(r["poses"]["true"], r["poses"][name]) for r in runs]
         steps = sum(len(r["poses"]["true"]) for r in runs)
         row: dict[str, Any] = {
@@ -120,14 +139,14 @@ def summarise(runs: list[dict[str, Any]], cfg: PoseBenchConfig) -> list[dict[str
     return rows
 
 
-def plot(runs: list[dict[str, Any]], path: Path) -> None:
+def plot(runs: list[dict[str, Any]], names: tuple[str, ...], path: Path) -> None:
     import matplotlib  # noqa: PLC0415
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # noqa: PLC0415
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
-    for name in ESTIMATORS:
+    for name in names:
         errs = [errors(r["poses"]["true"], r["poses"][name]) for r in runs]
         n = min(len(e["position"]) for e in errs)
         for ax, key, unit in ((axes[0], "position", "m"), (axes[1], "heading", "deg")):
@@ -155,6 +174,10 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     add_dataclass_args(p, PoseBenchConfig())
     cfg = config_from_args(PoseBenchConfig, p.parse_args(argv))
+    try:
+        cfg.names()
+    except ValueError as e:
+        p.error(str(e))
     env = gym.make("IndoPointNav-v0", split=cfg.split, num_scenes=cfg.num_scenes,
                    sensors=("depth", "pose", "local_map"), actuation_noise=cfg.noise,
                    odometry_noise=cfg.noise, catalog="auto")
@@ -166,7 +189,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = summarise(runs, cfg)
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
-    plot(runs, out / "drift.png")
+    plot(runs, cfg.names(), out / "drift.png")
     cols = ["estimator", "step_translation_mm", "step_heading_deg", "drift_100_median_m",
             "drift_100_mean_m", "heading_100_median_deg", "drift_500_median_m",
             "drift_500_mean_m", "heading_500_median_deg", "ms_per_step"]

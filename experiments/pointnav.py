@@ -34,6 +34,7 @@ from agents.mappers import MAPPER_REGISTRY, MAPPERS, make_mapper
 from indolayout.models import get_spec
 from indolayout.weights import read_manifest
 from agents.navigator import POSE_ESTIMATORS, NavigatorConfig, navigator_config
+from agents.pose_estimation import needs_depth as pose_needs_depth
 from experiments.pointnav_runner import (FOLLOWER, PPO_AGENT, RunSpec, agent_fingerprint,
                                          run_tasks, sensors_for)
 from experiments.pointnav_stats import paired_comparisons
@@ -121,7 +122,9 @@ def parse(argv: list[str] | None) -> PointNavConfig:
     p.add_argument("--pose-estimator", default="none", choices=list(POSE_ESTIMATORS),
                    help="the agent's pose with noisy odometry: none (the odometry), scan "
                         "(local map matched to the global map), depth (depth odometry fused "
-                        "with the odometry; adds the depth sensor)")
+                        "with the odometry; adds the depth sensor), depth+submap (the same, "
+                        "matched against recent keyframes), learned (a CNN's correction of "
+                        "each odometry step, agents/learned_pose.py)")
     p.add_argument("--sliding", action="store_true",
                    help="slide along obstacles on a blocked forward step (Habitat-lab's "
                         "default); off: a blocked step stops at the obstacle (OccAnt's setting)")
@@ -248,7 +251,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     agents = agent_names(cfg)
     env_kwargs = {"split": cfg.split, "episodes": episodes, "image_size": cfg.image_size,
-                  "sensors": sensors_for(agents, depth=cfg.pose_estimator.startswith("depth")),
+                  "sensors": sensors_for(agents, depth=pose_needs_depth(cfg.pose_estimator)),
                   "actuation_noise": cfg.noise,
                   "odometry_noise": cfg.odometry_noise, "allow_sliding": cfg.sliding}
     spec = RunSpec(env_kwargs, cfg.checkpoints, cfg.seed, cfg.max_steps,

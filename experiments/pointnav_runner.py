@@ -119,7 +119,12 @@ def agent_fingerprint(name: str, spec: RunSpec) -> str:
     same fingerprint (the code version is recorded in the results, not hashed: a commit
     must not invalidate every run)."""
     env = {k: v for k, v in spec.env_kwargs.items() if k != "episodes"}
-    blob = {"agent": name, "weights": agent_weights(name, spec.checkpoints), "env": env,
+    weights = agent_weights(name, spec.checkpoints)
+    if name not in (FOLLOWER, PPO_AGENT) and spec.navigator.get("pose_estimator") == "learned":
+        from agents.learned_pose import WEIGHTS as POSE_NET  # noqa: PLC0415 - torch
+
+        weights["pose_net"] = _file_sha256(POSE_NET) if POSE_NET.is_file() else None
+    blob = {"agent": name, "weights": weights, "env": env,
             "navigator": {} if name in (FOLLOWER, PPO_AGENT) else spec.navigator, "max_steps": spec.max_steps, "seed": spec.seed,
             "precision": spec.precision, "ppo_deterministic": spec.ppo_deterministic,
             "seeding": SEEDING}

@@ -35,6 +35,7 @@ import numpy as np
 
 from agents.mappers import MAPPERS
 from agents.navigator import Navigator, navigator_config
+from agents.pose_estimation import needs_depth as pose_needs_depth
 from agents.astar import path_length
 from agents.global_map import obstacle_mask
 from experiments.pointnav_runner import build_agent, episode_seed, RunSpec, sensors_for
@@ -95,7 +96,7 @@ def replay(episode: PointNavEpisode, mapper: str, out: Path, *, nav: dict[str, s
     from experiments.pointnav_video import EpisodeRecorder  # noqa: PLC0415
 
     env_kwargs = {"episodes": [episode],
-                  "sensors": sensors_for([mapper], depth=pose_estimator.startswith("depth")),
+                  "sensors": sensors_for([mapper], depth=pose_needs_depth(pose_estimator)),
                   "actuation_noise": noise,
                   "odometry_noise": noise if odometry_noise is None else odometry_noise,
                   "allow_sliding": sliding}

@@ -102,3 +102,34 @@ def test_on_a_noisy_trajectory_heading_drifts_far_less_than_odometry():
             break
     env.close()
     assert np.mean(vo_err) < 0.5 * np.mean(odo_err)
+
+
+def test_a_submap_closes_the_loop_when_turning_in_place():
+    """Three full turns in place with 4x odometry noise: chaining keyframe to keyframe adds
+    each match's heading error (measured: worse than the odometry in one of the three
+    houses), matching against the recent keyframes' scans re-finds the first views."""
+    from pointnav_env.env import IndoPointNavEnv
+    from pointnav_env.sensors import episode_start, pose_in_start_frame
+
+    final = {"odometry": [], "depth": [], "submap": []}
+    for seed in (11, 12, 13):
+        env = IndoPointNavEnv(split="val", num_scenes=1, catalog="none", odometry_noise=4.0,
+                              actuation_noise=1.0, sensors=("pose", "depth"))
+        obs, _ = env.reset(seed=seed)
+        vos = {"depth": DepthOdometry(noise_multiplier=4.0),
+               "submap": DepthOdometry(DepthOdometryConfig(submap_keyframes=30),
+                                       noise_multiplier=4.0)}
+        for _ in range(108):                               # 3 x 36 turns of 10 deg
+            est = {k: vo.update(obs["depth"], obs["pose"]) for k, vo in vos.items()}
+            est["odometry"] = np.asarray(obs["pose"], np.float64)
+            a = env.sim.agent
+            true = pose_in_start_frame(a.x, a.y, a.yaw, episode_start(env.episode))
+            obs, *_ = env.step(2)
+        env.close()
+        for k, e in est.items():
+            final[k].append(abs(math.remainder(e[2] - true[2], 2 * math.pi)))
+    assert np.mean(final["odometry"]) > math.radians(5.0)    # the noise is real
+    assert np.mean(final["submap"]) < 0.5 * np.mean(final["depth"])
+    assert np.mean(final["submap"]) < math.radians(4.0)
+    with pytest.raises(ValueError, match="submap_keyframes"):
+        DepthOdometryConfig(submap_keyframes=-1)
