@@ -67,9 +67,9 @@ def rasterise(points: np.ndarray, cfg: PoseNetConfig) -> np.ndarray:
         row, col = row[ok], col[ok]
         r0, c0 = np.floor(row).astype(np.int64), np.floor(col).astype(np.int64)
         fr, fc = (row - r0).astype(np.float32), (col - c0).astype(np.float32)
-        for dr, dc, w in ((0, 0, (1 - fr) * (1 - fc)), (0, 1, (1 - fr) * fc),
-                          (1, 0, fr * (1 - fc)), (1, 1, fr * fc)):
-            np.add.at(out, (r0 + dr) * (g + 1) + c0 + dc, w)
+        idx = np.concatenate([(r0 + dr) * (g + 1) + c0 + dc for dr in (0, 1) for dc in (0, 1)])
+        w = np.concatenate([(1 - fr) * (1 - fc), (1 - fr) * fc, fr * (1 - fc), fr * fc])
+        out = np.bincount(idx, weights=w, minlength=out.size).astype(np.float32)
     return np.minimum(out.reshape(g + 1, g + 1)[:g, :g], 1.0)
 
 
