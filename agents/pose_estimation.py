@@ -39,7 +39,7 @@ from agents.pose_correction import PoseCorrectionConfig, compose_increment, matc
 
 POSE_ESTIMATORS = ("none", "scan", "depth", "depth+scan", "depth+depthmap", "depth+submap",
                    "learned")
-SUBMAP_KEYFRAMES = 20  # chosen on train walks (README, "Pose estimators")
+SUBMAP_KEYFRAMES = 60  # chosen on train walks: results/pose/train_submap_selection/
 
 
 def needs_depth(source: str) -> bool:
