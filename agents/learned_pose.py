@@ -1,13 +1,20 @@
-"""A learned pose estimator, as Active Neural SLAM's and OccAnt's: a small CNN that regresses
-the correction to the noisy odometry increment between two consecutive frames.
+"""A learned pose estimator, as Active Neural SLAM's and OccAnt's: a small network that
+regresses the correction to the noisy odometry increment between two consecutive frames.
 
-Input (:func:`pair_input`): the two frames' depth scans (:func:`agents.depth_odometry.
-planar_scan`: obstacle-band points projected to the floor) rasterised in the frame the
-odometry predicts for the current step. The previous scan is moved by the odometry increment
-``u``, so if ``u`` were exact both rasters would show the same walls at the same cells; what
-is left is the odometry's error, a shift of a few cells and a small rotation. Channels:
-previous scan, current scan, then two coordinate channels (CoordConv), so that the network
-can tell a rotation (a shift that grows with the distance) from a translation.
+Input (:func:`pair_features`): a **correlation volume** of the two frames' depth scans
+(:func:`agents.depth_odometry.planar_scan`: obstacle-band points projected to the floor),
+as learned visual odometry builds one (FlowNet's correlation layer, here over SE(2)). The
+current scan is rasterised at 1 cm and blurred (a Gaussian of ``blur`` m); the previous scan
+is moved by the odometry increment ``u`` and then by each of ``K = shifts^2 x turns``
+candidate corrections around it (+-``max_shift`` m, +-``max_turn`` rad: three standard
+deviations of the odometry noise), and each candidate scores the mean blurred raster value
+under the moved points: how well the walls line up. The network is a small MLP on the
+volume (normalised by its peak), the peak and the two scans' sizes (``log1p`` of the point
+counts), so that it can learn when the volume is flat (a blank wall) and trust the odometry.
+
+A first version regressed the correction from the two rasters with a CNN; trained on the
+same pairs it did not learn in 2 epochs (held-out loss 0.996 against 1.0 for "no
+correction", README "Pose estimators"), so the network got the correlation built in.
 
 Output: ``r`` = the true increment seen from the odometry's, ``true = compose(u, r)``,
 (forward m, left m, yaw rad), predicted in units of the odometry noise's per-step standard
@@ -21,10 +28,12 @@ in the episode's start frame, as the ``pose`` sensor gives them.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 import torch
 from torch import nn
@@ -33,84 +42,117 @@ from agents.depth_odometry import DepthOdometryConfig, planar_scan
 from pointnav_env import se2
 from pointnav_env.noise import ODOMETRY_STD
 
-FORMAT = "indopointnav-posenet-v1"
+FORMAT = "indopointnav-posenet-v2"
 WEIGHTS = Path(__file__).resolve().parent / "weights" / "pose_net.pt"
 RESIDUAL_STD = np.asarray(ODOMETRY_STD, np.float64)  # (forward m, left m, yaw rad) per step
 
 
 @dataclass(frozen=True)
 class PoseNetConfig:
-    """Raster geometry (cells, metres) and width of :class:`PoseNet`."""
+    """Correlation-volume geometry (metres, radians, cells) and the MLP's width."""
 
-    grid: int = 96            # cells per side
-    cell: float = 0.03        # m: the raster covers 0..2.88 m ahead, +-1.44 m to the side
-    width: int = 32           # channels of the first convolution (then 2x, 4x, 4x)
+    cell: float = 0.01           # m: raster of the current scan
+    extent: float = 4.0          # m: the raster covers 0..extent ahead, +-extent / 2 aside
+    blur: float = 0.015          # m: Gaussian sigma of the raster
+    shifts: int = 7              # candidates per translation axis
+    max_shift: float = 0.03      # m: 3 x the odometry's per-step std
+    turns: int = 7
+    max_turn: float = math.radians(1.5)
     hidden: int = 256
 
     def __post_init__(self) -> None:
-        if self.grid < 16 or self.grid % 16 or self.cell <= 0 or self.width < 1:
-            raise ValueError(f"grid must be a multiple of 16 (>= 16), cell and width positive; "
-                             f"got {self}")
+        if min(self.cell, self.extent, self.blur, self.max_shift, self.max_turn) <= 0 or \
+                self.shifts < 2 or self.turns < 2 or self.hidden < 1:
+            raise ValueError(f"cell, extent, blur, max_shift and max_turn must be positive, "
+                             f"shifts and turns >= 2; got {self}")
+
+    @property
+    def volume(self) -> int:
+        return self.shifts * self.shifts * self.turns
+
+    @property
+    def features(self) -> int:
+        return self.volume + 3
 
 
-def rasterise(points: np.ndarray, cfg: PoseNetConfig) -> np.ndarray:
-    """(grid, grid) float32 raster of agent-frame points (N, 2) m: each point is split
-    bilinearly among its four nearest cell centres (so a shift of a fraction of a cell
-    changes the raster), then clipped to 1. Row 0 is the farthest row ahead, column 0 the
-    leftmost; points outside the raster are dropped."""
-    g = cfg.grid
-    out = np.zeros((g + 1) * (g + 1), np.float32)
-    if len(points):
-        row = (g * cfg.cell - points[:, 0]) / cfg.cell - 0.5     # continuous cell indices
-        col = (g * cfg.cell / 2 - points[:, 1]) / cfg.cell - 0.5
-        ok = (row >= 0) & (row < g - 1) & (col >= 0) & (col < g - 1)
+def blurred_raster(points: np.ndarray, cfg: PoseNetConfig) -> np.ndarray:
+    """(R, R) float32 raster of agent-frame points (N, 2) m at ``cell`` (row 0 = ``extent``
+    ahead, column 0 = ``extent / 2`` to the left), each point split bilinearly among the
+    four nearest cell centres (no half-cell quantisation), Gaussian-blurred and scaled so
+    that an isolated point peaks at about 1."""
+    n = int(round(cfg.extent / cfg.cell))
+    ras = np.zeros((n, n), np.float32)
+    if len(points):   # each point split bilinearly among its 4 nearest cell centres
+        row = (cfg.extent - points[:, 0]) / cfg.cell - 0.5
+        col = (cfg.extent / 2 - points[:, 1]) / cfg.cell - 0.5
+        ok = (row >= 0) & (row < n - 1) & (col >= 0) & (col < n - 1)
         row, col = row[ok], col[ok]
         r0, c0 = np.floor(row).astype(np.int64), np.floor(col).astype(np.int64)
-        fr, fc = (row - r0).astype(np.float32), (col - c0).astype(np.float32)
-        idx = np.concatenate([(r0 + dr) * (g + 1) + c0 + dc for dr in (0, 1) for dc in (0, 1)])
+        fr, fc = row - r0, col - c0
+        idx = np.concatenate([(r0 + dr) * n + c0 + dc for dr in (0, 1) for dc in (0, 1)])
         w = np.concatenate([(1 - fr) * (1 - fc), (1 - fr) * fc, fr * (1 - fc), fr * fc])
-        out = np.bincount(idx, weights=w, minlength=out.size).astype(np.float32)
-    return np.minimum(out.reshape(g + 1, g + 1)[:g, :g], 1.0)
+        ras = np.minimum(np.bincount(idx, weights=w, minlength=n * n), 1.0).astype(
+            np.float32).reshape(n, n)
+    sigma = cfg.blur / cfg.cell
+    ras = cv2.GaussianBlur(ras, (0, 0), sigma)
+    return ras * (2 * math.pi * sigma ** 2)
 
 
-def move_points(points: np.ndarray, increment: np.ndarray) -> np.ndarray:
-    """(N, 2) points of the previous frame seen from the frame reached by ``increment``
-    (forward, left, yaw) expressed in the previous frame."""
-    if len(points) == 0:
-        return points
-    return se2.to_frame(increment, points)
+def candidates(cfg: PoseNetConfig) -> np.ndarray:
+    """(K, 3) candidate corrections (forward m, left m, yaw rad), turn-major."""
+    s = np.linspace(-cfg.max_shift, cfg.max_shift, cfg.shifts)
+    t = np.linspace(-cfg.max_turn, cfg.max_turn, cfg.turns)
+    tt, xx, yy = np.meshgrid(t, s, s, indexing="ij")
+    return np.stack([xx.ravel(), yy.ravel(), tt.ravel()], -1)
 
 
-def pair_input(previous: np.ndarray, current: np.ndarray, increment: np.ndarray,
-               cfg: PoseNetConfig) -> np.ndarray:
-    """(2, grid, grid) float32: the previous scan moved by the odometry ``increment`` and the
-    current scan, both rasterised in the predicted current frame."""
-    return np.stack([rasterise(move_points(previous, increment), cfg), rasterise(current, cfg)])
+def correlation_volume(previous: np.ndarray, current: np.ndarray, increment: np.ndarray,
+                       cfg: PoseNetConfig) -> np.ndarray:
+    """(K,) float32 mean blurred-raster value of the current scan under the previous scan's
+    points moved by the odometry ``increment`` and then by each candidate correction
+    (:func:`candidates`): the previous points seen from ``compose(increment, r_k)``."""
+    cand = candidates(cfg).astype(np.float32)
+    if len(previous) == 0 or len(current) == 0:
+        return np.zeros(len(cand), np.float32)
+    ras = blurred_raster(current, cfg)
+    n = ras.shape[0]
+    p = se2.to_frame(increment, previous).astype(np.float32)            # (N, 2) predicted
+    cos, sin = np.cos(cand[:, 2]), np.sin(cand[:, 2])
+    dx, dy = p[None, :, 0] - cand[:, None, 0], p[None, :, 1] - cand[:, None, 1]
+    qx, qy = cos[:, None] * dx + sin[:, None] * dy, -sin[:, None] * dx + cos[:, None] * dy
+    row = (cfg.extent - qx) / cfg.cell - 0.5                            # continuous cells
+    col = (cfg.extent / 2 - qy) / cfg.cell - 0.5
+    ok = (row >= 0) & (row < n - 1) & (col >= 0) & (col < n - 1)
+    r0, c0 = np.floor(np.where(ok, row, 0)).astype(np.int64), \
+        np.floor(np.where(ok, col, 0)).astype(np.int64)
+    fr, fc = np.where(ok, row, 0) - r0, np.where(ok, col, 0) - c0
+    val = (ras[r0, c0] * (1 - fr) * (1 - fc) + ras[r0, c0 + 1] * (1 - fr) * fc
+           + ras[r0 + 1, c0] * fr * (1 - fc) + ras[r0 + 1, c0 + 1] * fr * fc) * ok
+    return (val.sum(1) / len(previous)).astype(np.float32)
+
+
+def pair_features(previous: np.ndarray, current: np.ndarray, increment: np.ndarray,
+                  cfg: PoseNetConfig) -> np.ndarray:
+    """(features,) float32: the correlation volume over its peak, the peak, and
+    ``log1p`` of both scans' point counts."""
+    vol = correlation_volume(previous, current, increment, cfg)
+    peak = float(vol.max()) if len(vol) else 0.0
+    return np.concatenate([vol / max(peak, 1e-6), [peak, math.log1p(len(previous)),
+                                                    math.log1p(len(current))]]).astype(np.float32)
 
 
 class PoseNet(nn.Module):
-    """(B, 2, G, G) rasters -> (B, 3) the odometry correction in noise-std units."""
+    """(B, features) -> (B, 3) the odometry correction in noise-std units."""
 
     def __init__(self, cfg: PoseNetConfig | None = None) -> None:
         super().__init__()
         self.cfg = cfg or PoseNetConfig()
-        w, g = self.cfg.width, self.cfg.grid
-        lin = torch.linspace(-1.0, 1.0, g)
-        self.register_buffer("coords", torch.stack(torch.meshgrid(lin, lin, indexing="ij"))[None],
-                             persistent=False)
+        h = self.cfg.hidden
+        self.net = nn.Sequential(nn.Linear(self.cfg.features, h), nn.ReLU(inplace=True),
+                                 nn.Linear(h, h // 2), nn.ReLU(inplace=True), nn.Linear(h // 2, 3))
 
-        def block(cin: int, cout: int, k: int) -> nn.Sequential:
-            return nn.Sequential(nn.Conv2d(cin, cout, k, stride=2, padding=k // 2, bias=False),
-                                 nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
-
-        self.features = nn.Sequential(block(4, w, 5), block(w, 2 * w, 3), block(2 * w, 4 * w, 3),
-                                      block(4 * w, 4 * w, 3))
-        self.head = nn.Sequential(nn.Flatten(), nn.Linear(4 * w * (g // 16) ** 2, self.cfg.hidden),
-                                  nn.ReLU(inplace=True), nn.Linear(self.cfg.hidden, 3))
-
-    def forward(self, rasters: torch.Tensor) -> torch.Tensor:
-        coords = self.coords.expand(rasters.shape[0], -1, -1, -1)
-        return self.head(self.features(torch.cat([rasters, coords], 1)))
+    def forward(self, features: torch.Tensor) -> torch.Tensor:
+        return self.net(features)
 
 
 def save_pose_net(path: str | Path, model: PoseNet, meta: dict[str, Any]) -> Path:
@@ -164,7 +206,7 @@ class LearnedOdometry:
     def correction(self, previous: np.ndarray, current: np.ndarray,
                    increment: np.ndarray) -> np.ndarray:
         """(3,) the predicted correction ``r`` (m, m, rad) of an odometry increment."""
-        x = torch.from_numpy(pair_input(previous, current, increment, self.model.cfg))[None]
+        x = torch.from_numpy(pair_features(previous, current, increment, self.model.cfg))[None]
         return self.model(x)[0].double().numpy() * RESIDUAL_STD
 
     def update(self, depth: np.ndarray, sensed: np.ndarray) -> np.ndarray:

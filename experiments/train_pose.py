@@ -9,11 +9,11 @@ houses, and ship it.
    instead in ``random_prob`` of the steps (and instead of STOP), so the walks turn, detour
    and bump into furniture as navigating agents do. Per step: the depth scan
    (:func:`agents.depth_odometry.planar_scan`) and the true pose.
-2. **Train.** Pairs of consecutive steps; the odometry noise is drawn afresh for every pair
-   each epoch (the env's model: the true increment plus Gaussian noise of
-   :data:`pointnav_env.noise.ODOMETRY_STD`), and half the pairs are mirrored left-right, so
-   the network never sees the same input twice. Mean squared error on the correction in
-   noise-std units. The walks of the last ``holdout_scenes`` houses (sorted by id) are held
+2. **Train.** Pairs of consecutive steps, each with ``draws`` draws of the odometry noise
+   (the env's model: the true increment plus Gaussian noise of
+   :data:`pointnav_env.noise.ODOMETRY_STD`), half of them mirrored left-right; their
+   correlation volumes (:func:`agents.learned_pose.pair_features`) are computed once and
+   cached beside the walks. Mean squared error on the correction in noise-std units. The walks of the last ``holdout_scenes`` houses (sorted by id) are held
    out: the checkpoint kept is the one with the lowest held-out error (no `val` house is
    seen). Resumable: ``last.pt`` after every epoch.
 3. **Ship** (``--ship``): ``agents/weights/pose_net.pt`` and ``pose_net.json`` (command,
@@ -49,8 +49,9 @@ class PoseTrainConfig:
     random_prob: float = 0.2
     actuation_noise: float = 1.0
     holdout_scenes: int = 4         # the last houses (sorted ids): checkpoint selection
-    epochs: int = 12
-    batch_size: int = 64
+    draws: int = 3                  # odometry-noise draws (and mirrorings) per training pair
+    epochs: int = 40
+    batch_size: int = 256
     lr: float = 2e-3
     weight_decay: float = 1e-4
     seed: int = 0
@@ -156,11 +157,11 @@ def split_holdout(paths: list[Path], holdout_scenes: int) -> tuple[list[Path], l
     return train, [p for p in paths if scene[p] in held]
 
 
-def make_batch(walks: Walks, idx: np.ndarray, rng: np.random.Generator, cfg_net,
-               mirror: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(rasters (B, 2, G, G), targets (B, 3) in noise-std units, odometry increments (B, 3))
-    for pairs ``idx``, with fresh odometry noise (and mirroring)."""
-    from agents.learned_pose import RESIDUAL_STD, pair_input  # noqa: PLC0415
+def make_features(walks: Walks, idx: np.ndarray, rng: np.random.Generator, cfg_net,
+                  mirror: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(features (B, F), targets (B, 3) in noise-std units, odometry increments (B, 3)) for
+    pairs ``idx``, with fresh odometry noise (and, for half of them, mirrored left-right)."""
+    from agents.learned_pose import RESIDUAL_STD, pair_features  # noqa: PLC0415
 
     xs, ys, us = [], [], []
     for j in idx:
@@ -171,53 +172,68 @@ def make_batch(walks: Walks, idx: np.ndarray, rng: np.random.Generator, cfg_net,
             t[1:] = -t[1:]
         u = t + rng.normal(0.0, 1.0, 3) * np.asarray(ODOMETRY_STD)
         u[2] = se2.wrap_angle(u[2])
-        xs.append(pair_input(prev, cur, u, cfg_net))
+        xs.append(pair_features(prev, cur, u, cfg_net))
         ys.append(se2.relative(u, t) / RESIDUAL_STD)
         us.append(u)
-    return np.stack(xs), np.asarray(ys, np.float32), np.asarray(us)
+    return (np.stack(xs) if xs else np.zeros((0, cfg_net.features), np.float32),
+            np.asarray(ys, np.float32).reshape(-1, 3), np.asarray(us).reshape(-1, 3))
 
 
-def evaluate(model, walks: Walks, seed: int, batch: int = 256) -> dict[str, float]:
-    """Held-out per-step errors with fixed noise draws: the network's corrected increment
-    and the raw odometry's, against the true one (translation mm, heading deg)."""
+def feature_set(walks: Walks, draws: int, seed: int, cfg_net, mirror: bool,
+                desc: str) -> dict[str, np.ndarray]:
+    """``draws`` noise draws of every pair: {"x", "y", "u", "pair"} (pair: index into
+    ``walks.pairs``)."""
+    from tqdm import tqdm  # noqa: PLC0415
+
+    rng = np.random.default_rng(seed)
+    parts = {"x": [], "y": [], "u": [], "pair": []}
+    idx = np.arange(len(walks.pairs))
+    for _ in tqdm(range(draws), desc=desc):
+        for s in range(0, len(idx), 2048):
+            x, y, u = make_features(walks, idx[s:s + 2048], rng, cfg_net, mirror)
+            parts["x"].append(x)
+            parts["y"].append(y)
+            parts["u"].append(u)
+            parts["pair"].append(idx[s:s + 2048])
+    return {k: np.concatenate(v) for k, v in parts.items()}
+
+
+def evaluate(model, held: dict[str, np.ndarray], walks: Walks) -> dict[str, float]:
+    """Held-out per-step errors: the network's corrected increment and the raw odometry's,
+    against the true one (translation mm, heading deg), on fixed noise draws."""
     import torch  # noqa: PLC0415
 
     from agents.learned_pose import RESIDUAL_STD  # noqa: PLC0415
 
-    rng = np.random.default_rng(seed)
     model.eval()
-    err_t, err_h, odo_t, odo_h, loss = [], [], [], [], []
-    order = np.arange(len(walks.pairs))
     with torch.no_grad():
-        for s in range(0, len(order), batch):
-            idx = order[s:s + batch]
-            x, y, us = make_batch(walks, idx, rng, model.cfg, mirror=False)
-            pred = model(torch.from_numpy(x)).double().numpy()
-            loss.append(float(((pred - y) ** 2).mean()) * len(idx))
-            for p, u, j in zip(pred, us, idx, strict=True):
-                est = se2.compose(u, p * RESIDUAL_STD)
-                t = walks.true[j]
-                err_t.append(math.hypot(*(est[:2] - t[:2])))
-                err_h.append(abs(math.degrees(se2.wrap_angle(est[2] - t[2]))))
-                odo_t.append(math.hypot(*(u[:2] - t[:2])))
-                odo_h.append(abs(math.degrees(se2.wrap_angle(u[2] - t[2]))))
-    return {"loss": sum(loss) / len(order), "step_translation_mm": 1000 * float(np.mean(err_t)),
+        pred = model(torch.from_numpy(held["x"])).double().numpy()
+    err_t, err_h, odo_t, odo_h = [], [], [], []
+    for p, u, j in zip(pred, held["u"], held["pair"], strict=True):
+        est, t = se2.compose(u, p * RESIDUAL_STD), walks.true[j]
+        err_t.append(math.hypot(*(est[:2] - t[:2])))
+        err_h.append(abs(math.degrees(se2.wrap_angle(est[2] - t[2]))))
+        odo_t.append(math.hypot(*(u[:2] - t[:2])))
+        odo_h.append(abs(math.degrees(se2.wrap_angle(u[2] - t[2]))))
+    return {"loss": float(((pred - held["y"]) ** 2).mean()),
+            "step_translation_mm": 1000 * float(np.mean(err_t)),
             "step_heading_deg": float(np.mean(err_h)),
             "odometry_step_translation_mm": 1000 * float(np.mean(odo_t)),
-            "odometry_step_heading_deg": float(np.mean(odo_h)), "pairs": len(order)}
+            "odometry_step_heading_deg": float(np.mean(odo_h)), "pairs": len(pred)}
 
 
-def train(cfg: PoseTrainConfig, train_walks: Walks, held: Walks, out: Path) -> dict[str, Any]:
-    """Train (resuming from ``last.pt``), keep ``best.pt``; returns the history."""
+def train(cfg: PoseTrainConfig, data: dict[str, np.ndarray], held: dict[str, np.ndarray],
+          held_walks: Walks, out: Path) -> dict[str, Any]:
+    """Train on precomputed features (resuming from ``last.pt``), keep ``best.pt`` (lowest
+    held-out loss); returns the history."""
     import torch  # noqa: PLC0415
-    from tqdm import tqdm  # noqa: PLC0415
 
     from agents.learned_pose import PoseNet, load_pose_net, save_pose_net  # noqa: PLC0415
 
     torch.manual_seed(cfg.seed)
     model = PoseNet()
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-    steps_per_epoch = math.ceil(len(train_walks.pairs) / cfg.batch_size)
+    steps_per_epoch = math.ceil(len(data["x"]) / cfg.batch_size)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, cfg.lr, total_steps=cfg.epochs * steps_per_epoch,
                                                 pct_start=0.1)
     history: list[dict[str, Any]] = []
@@ -230,25 +246,22 @@ def train(cfg: PoseTrainConfig, train_walks: Walks, held: Walks, out: Path) -> d
         sched.load_state_dict(blob["sched"])
         start, history, seconds = blob["epoch"], blob["history"], blob["seconds"]
         print(f"resumed from {last} after epoch {start}")
+    x, y = torch.from_numpy(data["x"]), torch.from_numpy(data["y"])
     for epoch in range(start, cfg.epochs):
         t0 = time.perf_counter()
-        rng = np.random.default_rng([cfg.seed, epoch])
-        order = rng.permutation(len(train_walks.pairs))
+        order = torch.from_numpy(np.random.default_rng([cfg.seed, epoch]).permutation(len(x)))
         model.train()
         total = 0.0
-        bar = tqdm(range(steps_per_epoch), desc=f"epoch {epoch + 1}/{cfg.epochs}")
-        for b in bar:
-            x, y, _ = make_batch(train_walks, order[b * cfg.batch_size:(b + 1) * cfg.batch_size],
-                                 rng, model.cfg)
-            loss = torch.nn.functional.mse_loss(model(torch.from_numpy(x)), torch.from_numpy(y))
+        for b in range(steps_per_epoch):
+            sel = order[b * cfg.batch_size:(b + 1) * cfg.batch_size]
+            loss = torch.nn.functional.mse_loss(model(x[sel]), y[sel])
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
             sched.step()
             total += loss.item()
-            bar.set_postfix(loss=f"{total / (b + 1):.3f}")
         seconds += time.perf_counter() - t0
-        metrics = evaluate(model, held, seed=cfg.seed + 1)
+        metrics = evaluate(model, held, held_walks)
         history.append({"epoch": epoch + 1, "train_loss": total / steps_per_epoch,
                         "seconds": round(seconds, 1), "heldout": metrics})
         print(f"epoch {epoch + 1}: train {total / steps_per_epoch:.3f} held-out "
@@ -269,6 +282,18 @@ def train(cfg: PoseTrainConfig, train_walks: Walks, held: Walks, out: Path) -> d
     return {"history": history, "seconds": seconds}
 
 
+def cached_features(path: Path, make) -> dict[str, np.ndarray]:
+    """Features from ``path`` if present, else ``make()`` saved there (atomically)."""
+    if path.is_file():
+        with np.load(path) as z:
+            return {k: z[k] for k in z.files}
+    feats = make()
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez(tmp, **feats)
+    tmp.replace(path)
+    return feats
+
+
 def main(argv: list[str] | None = None) -> int:
     import torch  # noqa: PLC0415
 
@@ -281,10 +306,18 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(cfg.out)
     paths = record(cfg, out / "walks")
     train_paths, held_paths = split_holdout(paths, cfg.holdout_scenes)
-    train_walks, held = load_walks(train_paths), load_walks(held_paths or train_paths[-1:])
+    train_walks, held_walks = load_walks(train_paths), load_walks(held_paths or train_paths[-1:])
     print(f"{len(train_walks.pairs)} training pairs from {len(train_paths)} walks, "
-          f"{len(held.pairs)} held-out pairs from {len(held_paths)} walks")
-    result = train(cfg, train_walks, held, out)
+          f"{len(held_walks.pairs)} held-out pairs from {len(held_paths)} walks")
+    from agents.learned_pose import PoseNetConfig  # noqa: PLC0415
+
+    net_cfg = PoseNetConfig()
+    tag = f"{cfg.walks}w_{cfg.draws}d_s{cfg.seed}"
+    data = cached_features(out / f"features_train_{tag}.npz", lambda: feature_set(
+        train_walks, cfg.draws, cfg.seed, net_cfg, mirror=True, desc="training features"))
+    held = cached_features(out / f"features_heldout_{tag}.npz", lambda: feature_set(
+        held_walks, 1, cfg.seed + 1, net_cfg, mirror=False, desc="held-out features"))
+    result = train(cfg, data, held, held_walks, out)
     best = min(result["history"], key=lambda h: h["heldout"]["loss"])
     report = {**provenance(asdict(cfg)), "best_epoch": best["epoch"], "heldout": best["heldout"],
               "train_seconds": round(result["seconds"], 1), "history": result["history"],

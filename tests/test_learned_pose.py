@@ -11,48 +11,60 @@ import pytest
 import torch
 
 from agents.learned_pose import (RESIDUAL_STD, LearnedOdometry, PoseNet, PoseNetConfig,
-                                 load_pose_net, pair_input, rasterise, save_pose_net)
+                                 blurred_raster, candidates, correlation_volume, load_pose_net,
+                                 pair_features, save_pose_net)
 from pointnav_env import se2
 
 CFG = PoseNetConfig()
 
 
-def test_a_point_on_a_cell_centre_fills_that_cell_and_a_half_way_point_splits():
-    g, c = CFG.grid, CFG.cell
-    # the centre of row r, column k: forward (g - r - 0.5) c, left (g / 2 - k - 0.5) c
-    r, k = 10, 70
-    centre = np.array([[(g - r - 0.5) * c, (g / 2 - k - 0.5) * c]])
-    ras = rasterise(centre, CFG)
-    assert ras[r, k] == pytest.approx(1.0) and ras.sum() == pytest.approx(1.0)
-    # half a cell farther ahead: half in row r, half in row r - 1
-    ras = rasterise(centre + [[c / 2, 0.0]], CFG)
-    assert ras[r, k] == pytest.approx(0.5) and ras[r - 1, k] == pytest.approx(0.5)
-    # behind the camera or beyond the raster: dropped
-    assert rasterise(np.array([[-0.1, 0.0], [g * c + 1, 0.0], [1.0, g * c]]), CFG).sum() == 0
+def _walls(rng: np.random.Generator) -> np.ndarray:
+    """Points 2 cm apart on three walls of a room, in the current agent frame."""
+    t = np.arange(0, 3.0, 0.02)
+    return np.concatenate([np.stack([np.full_like(t, 2.5), t - 1.5], 1),
+                           np.stack([t[:100] * 0.8, np.full(100, 1.2)], 1),
+                           np.stack([t[:100] * 0.8, np.full(100, -1.3)], 1)])
 
 
-def test_with_the_true_increment_both_scans_coincide_and_a_wrong_one_shows():
-    rng = np.random.default_rng(0)
-    current = np.column_stack([rng.uniform(0.3, 2.5, 400), rng.uniform(-1.2, 1.2, 400)])
-    u = np.array([0.25, 0.02, math.radians(8.0)])          # current frame in the previous
-    previous = se2.from_frame(u, current)                   # the same points, previous frame
-    x = pair_input(previous, current, u, CFG)
-    np.testing.assert_allclose(x[0], x[1], atol=1e-5)
-    wrong = pair_input(previous, current, u + [0.03, 0.0, 0.0], CFG)
-    assert np.abs(wrong[0] - wrong[1]).sum() > 50
+def test_the_raster_peaks_at_one_on_an_isolated_point_and_drops_what_is_outside():
+    c = CFG.cell
+    ras = blurred_raster(np.array([[2.0 + c / 2, 0.3 + c / 2]]), CFG)
+    row, col = np.unravel_index(np.argmax(ras), ras.shape)
+    assert (row, col) == (int((CFG.extent - 2.0) / c) - 1, int((CFG.extent / 2 - 0.3) / c) - 1)
+    assert ras.max() == pytest.approx(1.0, rel=0.05)
+    assert blurred_raster(np.array([[-0.5, 0.0], [CFG.extent + 1, 0.0]]), CFG).max() == 0
+
+
+def test_the_volume_peaks_at_the_correction_that_undoes_the_odometry_error():
+    current = _walls(np.random.default_rng(0))
+    true = np.array([0.25, 0.02, math.radians(8.0)])       # current frame in the previous
+    previous = se2.from_frame(true, current)                # the same walls, previous frame
+    cand = candidates(CFG)
+    assert len(cand) == CFG.volume and np.abs(cand).max(0)[2] == pytest.approx(CFG.max_turn)
+    for error in ([0.0, 0.0, 0.0], [0.02, -0.01, math.radians(1.0)], [-0.01, 0.03, -0.0087]):
+        u = true + np.array(error)                          # the noisy odometry increment
+        vol = correlation_volume(previous, current, u, CFG)
+        best = cand[np.argmax(vol)]
+        # the correction r with compose(u, r) = true is about -error (the grid is 1 cm,
+        # 0.5 deg)
+        r = se2.relative(u, true)
+        np.testing.assert_allclose(best[:2], r[:2], atol=0.006)
+        assert abs(best[2] - r[2]) <= math.radians(0.26)
+    assert correlation_volume(np.zeros((0, 2)), current, true, CFG).max() == 0
+    f = pair_features(previous, current, true, CFG)
+    assert f.shape == (CFG.features,) and f[:CFG.volume].max() == pytest.approx(1.0)
 
 
 def test_training_targets_recover_the_true_increment():
-    from experiments.train_pose import Walks, make_batch
+    from experiments.train_pose import Walks, make_features
 
     rng = np.random.default_rng(1)
-    scans = [np.column_stack([rng.uniform(0.3, 2.5, 50), rng.uniform(-1, 1, 50)])
-             for _ in range(5)]
+    scans = [_walls(rng) for _ in range(5)]
     true = np.array([[0.25, 0.0, 0.0], [0.0, 0.0, math.radians(10)], [0.1, -0.02, -0.1],
                      [0.0, 0.01, math.radians(-10)]])
     walks = Walks(scans, np.array([[0, 1], [1, 2], [2, 3], [3, 4]]), true)
-    x, y, u = make_batch(walks, np.arange(4), rng, CFG, mirror=False)
-    assert x.shape == (4, 2, CFG.grid, CFG.grid)
+    x, y, u = make_features(walks, np.arange(4), rng, CFG, mirror=False)
+    assert x.shape == (4, CFG.features)
     for k in range(4):
         np.testing.assert_allclose(se2.compose(u[k], y[k] * RESIDUAL_STD), true[k], atol=1e-6)
     assert np.abs(u - true).max() > 1e-3                     # the odometry noise is drawn
@@ -60,8 +72,8 @@ def test_training_targets_recover_the_true_increment():
 
 def _zero_net() -> PoseNet:
     net = PoseNet(CFG)
-    torch.nn.init.zeros_(net.head[-1].weight)
-    torch.nn.init.zeros_(net.head[-1].bias)
+    torch.nn.init.zeros_(net.net[-1].weight)
+    torch.nn.init.zeros_(net.net[-1].bias)
     return net
 
 
@@ -81,7 +93,7 @@ def test_checkpoints_round_trip_and_bad_files_are_named(tmp_path):
     path = save_pose_net(tmp_path / "p.pt", net, {"epoch": 3})
     loaded, meta = load_pose_net(path)
     assert meta == {"epoch": 3}
-    x = torch.rand(2, 2, CFG.grid, CFG.grid)
+    x = torch.rand(2, CFG.features)
     torch.testing.assert_close(loaded(x), net.eval()(x))
     with pytest.raises(FileNotFoundError, match="train_pose"):
         load_pose_net(tmp_path / "missing.pt")
@@ -89,7 +101,7 @@ def test_checkpoints_round_trip_and_bad_files_are_named(tmp_path):
     with pytest.raises(ValueError, match="corrupt"):
         load_pose_net(tmp_path / "bad.pt")
     torch.save({"format": "something-else"}, tmp_path / "other.pt")
-    with pytest.raises(ValueError, match="not a indopointnav-posenet-v1"):
+    with pytest.raises(ValueError, match="not a indopointnav-posenet-v2"):
         load_pose_net(tmp_path / "other.pt")
-    with pytest.raises(ValueError, match="multiple of 16"):
-        PoseNetConfig(grid=50)
+    with pytest.raises(ValueError, match="positive"):
+        PoseNetConfig(cell=0.0)
