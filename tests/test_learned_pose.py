@@ -105,3 +105,44 @@ def test_checkpoints_round_trip_and_bad_files_are_named(tmp_path):
         load_pose_net(tmp_path / "other.pt")
     with pytest.raises(ValueError, match="positive"):
         PoseNetConfig(cell=0.0)
+
+
+def test_the_shipped_network_corrects_odometry_steps_on_a_train_walk():
+    """On 80 steps of a noisy walk in a train house (the network's own kind of data, not
+    its recorded walks), its corrected increments are closer to the true ones than the
+    odometry's, in translation and heading."""
+    import gymnasium as gym
+
+    import pointnav_env  # noqa: F401 - registers the env
+    from agents.depth_odometry import planar_scan
+    from pointnav_env.follower import ShortestPathFollower
+    from pointnav_env.sensors import episode_start, pose_in_start_frame
+
+    est = LearnedOdometry()
+    env = gym.make("IndoPointNav-v0", split="train", num_scenes=3, catalog="none",
+                   sensors=("depth", "pose"), actuation_noise=1.0, odometry_noise=1.0)
+    u_env = env.unwrapped
+    obs, _ = env.reset(seed=5)
+    follower, rng = ShortestPathFollower(u_env), np.random.default_rng(5)
+    prev = None
+    err = {"net": [], "odometry": []}
+    for _ in range(80):
+        a = u_env.sim.agent
+        true = pose_in_start_frame(a.x, a.y, a.yaw, episode_start(u_env.episode))
+        scan, sensed = planar_scan(obs["depth"]), np.asarray(obs["pose"], np.float64)
+        if prev is not None:
+            t, u = se2.relative(prev[2], true), se2.relative(prev[1], sensed)
+            corrected = se2.compose(u, est.correction(prev[0], scan, u))
+            for k, inc in (("net", corrected), ("odometry", u)):
+                d = inc - t
+                err[k].append((math.hypot(d[0], d[1]), abs(se2.wrap_angle(d[2]))))
+        prev = (scan, sensed, true)
+        action = follower.act()
+        if action == 0 or rng.random() < 0.2:
+            action = int(rng.integers(1, 4))
+        obs, _, term, trunc, _ = env.step(action)
+        if term or trunc:
+            break
+    env.close()
+    net, odo = np.mean(err["net"], 0), np.mean(err["odometry"], 0)
+    assert net[0] < 0.9 * odo[0] and net[1] < 0.9 * odo[1]

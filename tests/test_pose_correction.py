@@ -118,3 +118,13 @@ def test_depth_estimators_need_the_depth_sensor():
         nav.act(obs)
     with pytest.raises(ValueError, match="valid: none, scan, depth"):
         NavigatorConfig(pose_estimator="gps")
+
+
+def test_the_learned_estimator_corrects_the_noise_it_was_trained_on():
+    """Trained at the LoCoBot odometry noise (x1), it more than halves the sensor's drift
+    there; it corrects every step, so without noise it adds its own error (a few mm a step,
+    measured 0.11 m after 80 steps), unlike the estimators that fall back to the odometry."""
+    corrected, sensor = _corrected_run(1.0, estimator="learned")
+    assert sensor > 0.1 and corrected < 0.5 * sensor
+    corrected, sensor = _corrected_run(0.0, estimator="learned")
+    assert sensor < 1e-5 and corrected < 0.2
