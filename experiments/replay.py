@@ -35,6 +35,7 @@ import numpy as np
 
 from agents.mappers import MAPPERS
 from agents.navigator import Navigator, navigator_config
+from agents.pose_estimation import POSE_ESTIMATORS
 from agents.pose_estimation import needs_depth as pose_needs_depth
 from agents.astar import path_length
 from agents.global_map import obstacle_mask
@@ -155,6 +156,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="navigator setting, as in experiments.pointnav")
     p.add_argument("--sliding", action="store_true", help="slide along obstacles")
     p.add_argument("--noise", type=float, default=0.0, help="actuation + odometry noise multiplier")
+    p.add_argument("--pose-estimator", default="none", choices=list(POSE_ESTIMATORS),
+                   help="the agent's pose source, as in experiments.pointnav")
     p.add_argument("--max-steps", type=int, default=500)
     p.add_argument("--no-video", action="store_true", help="skip the GIF")
     p.add_argument("--out", default=None, help="default results/replay/<mapper>_<id>")
@@ -172,8 +175,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     out = Path(a.out or f"results/replay/{Path(a.mapper).stem}_{a.id}")
+    if "pose_estimator" in nav:
+        p.error("pass the pose estimator as --pose-estimator, not --nav pose_estimator=...")
     rec = replay(episode, a.mapper, out, nav=nav, sliding=a.sliding, noise=a.noise,
-                 max_steps=a.max_steps, checkpoint=a.checkpoint, video=not a.no_video)
+                 max_steps=a.max_steps, checkpoint=a.checkpoint, video=not a.no_video,
+                 pose_estimator=a.pose_estimator)
     print(", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in rec.items()))
     print(f"per-step log: {out / 'steps.csv'}")
     return 0

@@ -57,3 +57,19 @@ def test_replay_names_a_missing_episode(episode_file):
     with pytest.raises(ValueError, match="no episode with id '7'.*detour"):
         find_episode(episode_file, "7")
     assert main(["--episodes", str(episode_file), "--id", "7"]) == 2
+
+
+def test_a_noisy_replay_uses_its_pose_estimator_and_repeats_itself(episode_file, tmp_path):
+    """The pose estimator is a flag of its own (a --nav pose_estimator=... was overridden
+    by the default before, so noisy replays silently used the raw odometry)."""
+    args = ["--episodes", str(episode_file), "--id", "detour", "--mapper", "oracle",
+            "--noise", "1.0", "--no-video"]
+    assert main([*args, "--pose-estimator", "depth+submap", "--out", str(tmp_path / "a")]) == 0
+    assert main([*args, "--pose-estimator", "depth+submap", "--out", str(tmp_path / "b")]) == 0
+    assert main([*args, "--out", str(tmp_path / "c")]) == 0
+    rows = {k: list(csv.DictReader((tmp_path / k / "steps.csv").open())) for k in "abc"}
+    assert rows["a"] == rows["b"]
+    est = [(r["est_x"], r["est_y"]) for r in rows["a"]]
+    assert est != [(r["est_x"], r["est_y"]) for r in rows["c"]]  # the estimator is used
+    with pytest.raises(SystemExit):
+        main([*args, "--nav", "pose_estimator=depth"])
