@@ -66,7 +66,7 @@ class PoseBenchConfig:
 
 def run_trajectory(env, seed: int, cfg: PoseBenchConfig) -> dict[str, Any]:
     """True and estimated poses (start frame) of one walk, and each estimator's time."""
-    from pointnav_env.follower import ShortestPathFollower  # noqa: PLC0415
+    from pointnav_env.follower import ShortestPathFollower, wandering_action  # noqa: PLC0415
     from pointnav_env.sensors import episode_start, pose_in_start_frame  # noqa: PLC0415
 
     u = env.unwrapped
@@ -93,10 +93,7 @@ def run_trajectory(env, seed: int, cfg: PoseBenchConfig) -> dict[str, Any]:
             t0 = time.perf_counter()
             poses[name].append(np.array(estimator.update(obs, local), np.float64))
             seconds[name] += time.perf_counter() - t0
-        action = follower.act()
-        if action == 0 or rng.random() < cfg.random_prob:
-            action = int(rng.integers(1, 4))
-        obs, _, terminated, truncated, _ = env.step(action)
+        obs, _, terminated, truncated, _ = env.step(wandering_action(follower, rng, cfg.random_prob))
         if terminated or truncated:
             break
     return {"poses": {k: np.array(v) for k, v in poses.items()}, "seconds": seconds,

@@ -70,7 +70,7 @@ def record_walk(env, seed: int, cfg: PoseTrainConfig) -> dict[str, np.ndarray]:
     """One walk: ``points`` (sum N_k, 2) float16 scans concatenated, ``offsets`` (T + 1,),
     ``true`` (T, 3) true poses in the start frame, ``scene`` (the house id)."""
     from agents.depth_odometry import planar_scan  # noqa: PLC0415
-    from pointnav_env.follower import ShortestPathFollower  # noqa: PLC0415
+    from pointnav_env.follower import ShortestPathFollower, wandering_action  # noqa: PLC0415
     from pointnav_env.sensors import episode_start, pose_in_start_frame  # noqa: PLC0415
 
     u = env.unwrapped
@@ -81,10 +81,7 @@ def record_walk(env, seed: int, cfg: PoseTrainConfig) -> dict[str, np.ndarray]:
         a = u.sim.agent
         poses.append(pose_in_start_frame(a.x, a.y, a.yaw, episode_start(u.episode)))
         scans.append(planar_scan(obs["depth"]).astype(np.float16))
-        action = follower.act()
-        if action == 0 or rng.random() < cfg.random_prob:
-            action = int(rng.integers(1, 4))
-        obs, _, terminated, truncated, _ = env.step(action)
+        obs, _, terminated, truncated, _ = env.step(wandering_action(follower, rng, cfg.random_prob))
         if terminated or truncated:
             break
     offsets = np.cumsum([0] + [len(s) for s in scans])
@@ -301,7 +298,10 @@ def main(argv: list[str] | None = None) -> int:
 
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     add_dataclass_args(p, PoseTrainConfig())
-    cfg = config_from_args(PoseTrainConfig, p.parse_args(argv))
+    try:
+        cfg = config_from_args(PoseTrainConfig, p.parse_args(argv))
+    except ValueError as e:
+        p.error(str(e))
     torch.set_num_threads(cfg.threads)
     out = Path(cfg.out)
     paths = record(cfg, out / "walks")

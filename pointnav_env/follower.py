@@ -80,3 +80,14 @@ class ShortestPathFollower:
             path = np.array([a.xy, goal])
         target = next((p for p in path[1:] if np.linalg.norm(p - a.xy) > 0.05), goal)
         return math.atan2(target[1] - a.y, target[0] - a.x)
+
+
+def wandering_action(follower: ShortestPathFollower, rng: np.random.Generator,
+                     random_prob: float) -> int:
+    """The follower's next action, replaced by a random move (forward, left or right) in
+    ``random_prob`` of the steps and instead of STOP: walks that turn, detour and bump into
+    furniture as navigating agents do (the pose benchmark's and the pose network's walks)."""
+    action = follower.act()
+    if action == STOP or rng.random() < random_prob:
+        action = int(rng.integers(MOVE_FORWARD, TURN_RIGHT + 1))
+    return action
