@@ -117,6 +117,10 @@ def main(argv: list[str] | None = None) -> int:
                   f"{row['geodesic_distance']:.1f} m), {row['steps']} steps, "
                   f"{'reproduced' if row['reproduced'] else 'NOT reproduced: ' + str(row['replayed'])}"
                   f" -> {row['gif']}")
+    old = results / "picked" / "picks.json"
+    if old.is_file():  # keep the picks of the agents not replayed now (--agent)
+        kept = [r for r in json.loads(old.read_text()).get("picks", []) if r["agent"] not in agents]
+        rows = kept + rows
     write_json(results / "picked" / "picks.json", {"picks": rows, "rules": {
         "success": "longest geodesic distance solved", "failure": "shortest geodesic failed",
         "gif_frames_at_most": GIF_FRAMES}})

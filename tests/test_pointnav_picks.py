@@ -40,6 +40,13 @@ def test_picked_replays_reproduce_a_noisy_run(tmp_path):
     assert picks and all(p["reproduced"] for p in picks)
     for p in picks:
         assert (out / "picked" / f"oracle_{p['kind']}" / "episode.gif").stat().st_size > 1000
+    # --agent replays that agent again and keeps the other agents' picks
+    path = out / "picked" / "picks.json"
+    blob = json.loads(path.read_text())
+    path.write_text(json.dumps({**blob, "picks": [*blob["picks"], {"agent": "other"}]}))
+    assert pointnav_picks.main(["--results", str(out), "--agent", "oracle"]) == 0
+    again = json.loads(path.read_text())["picks"]
+    assert [p["agent"] for p in again].count("other") == 1 and len(again) == len(picks) + 1
 
 
 def test_gifs_keep_every_frame_with_a_small_palette(tmp_path):
