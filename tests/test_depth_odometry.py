@@ -104,6 +104,7 @@ def test_on_a_noisy_trajectory_heading_drifts_far_less_than_odometry():
     assert np.mean(vo_err) < 0.5 * np.mean(odo_err)
 
 
+@pytest.mark.slow
 def test_a_submap_closes_the_loop_when_turning_in_place():
     """Three full turns in place with 4x odometry noise: chaining keyframe to keyframe adds
     each match's heading error (measured: worse than the odometry in one of the three

@@ -120,6 +120,7 @@ def test_depth_estimators_need_the_depth_sensor():
         NavigatorConfig(pose_estimator="gps")
 
 
+@pytest.mark.slow
 def test_the_learned_estimator_corrects_the_noise_it_was_trained_on():
     """Trained at the LoCoBot odometry noise (x1), it more than halves the sensor's drift
     there; it corrects every step, so without noise it adds its own error (a few mm a step,

@@ -13,6 +13,7 @@ import pytest
 from agents.learned_pose import load_pose_net
 
 
+@pytest.mark.slow
 def test_train_pose_records_trains_and_resumes(tmp_path, capsys):
     from experiments.train_pose import main
 
@@ -33,6 +34,7 @@ def test_train_pose_records_trains_and_resumes(tmp_path, capsys):
         main([*args[:-2], "--walks", "1"])                 # refused: needs 2 walks
 
 
+@pytest.mark.slow
 def test_bench_pose_rows_match_its_trajectories(tmp_path):
     from experiments.bench_pose import main
 

@@ -59,6 +59,7 @@ def test_replay_names_a_missing_episode(episode_file):
     assert main(["--episodes", str(episode_file), "--id", "7"]) == 2
 
 
+@pytest.mark.slow
 def test_a_noisy_replay_uses_its_pose_estimator_and_repeats_itself(episode_file, tmp_path):
     """The pose estimator is a flag of its own (a --nav pose_estimator=... was overridden
     by the default before, so noisy replays silently used the raw odometry)."""
