@@ -139,9 +139,10 @@ class DepthOdometry:
 
     def _keyframe(self, pose: np.ndarray, sensed: np.ndarray, scan: np.ndarray) -> None:
         normals = scan_normals(scan, self.config.normal_neighbours)
+        submap = self.config.submap_keyframes > 0   # then only the submap's tree is queried
         self._key = _Keyframe(pose.copy(), sensed.copy(), scan, normals,
-                              cKDTree(scan) if len(scan) else None)
-        if self.config.submap_keyframes > 0:
+                              cKDTree(scan) if len(scan) and not submap else None)
+        if submap:
             # the scan and its normals in the start frame, at the keyframe's estimated pose
             cos, sin = math.cos(pose[2]), math.sin(pose[2])
             rot = np.array([[cos, sin], [-sin, cos]])       # row vectors: p @ rot = R p

@@ -27,6 +27,7 @@ in the episode's start frame, as the ``pose`` sensor gives them.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from dataclasses import asdict, dataclass
@@ -98,12 +99,20 @@ def blurred_raster(points: np.ndarray, cfg: PoseNetConfig) -> np.ndarray:
     return ras * (2 * math.pi * sigma ** 2)
 
 
-def candidates(cfg: PoseNetConfig) -> np.ndarray:
-    """(K, 3) candidate corrections (forward m, left m, yaw rad), turn-major."""
+@functools.lru_cache(maxsize=8)
+def _candidates(cfg: PoseNetConfig) -> np.ndarray:
     s = np.linspace(-cfg.max_shift, cfg.max_shift, cfg.shifts)
     t = np.linspace(-cfg.max_turn, cfg.max_turn, cfg.turns)
     tt, xx, yy = np.meshgrid(t, s, s, indexing="ij")
-    return np.stack([xx.ravel(), yy.ravel(), tt.ravel()], -1)
+    out = np.stack([xx.ravel(), yy.ravel(), tt.ravel()], -1)
+    out.setflags(write=False)
+    return out
+
+
+def candidates(cfg: PoseNetConfig) -> np.ndarray:
+    """(K, 3) candidate corrections (forward m, left m, yaw rad), turn-major; read-only,
+    computed once per config."""
+    return _candidates(cfg)
 
 
 def correlation_volume(previous: np.ndarray, current: np.ndarray, increment: np.ndarray,

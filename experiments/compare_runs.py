@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from experiments.pointnav_stats import mcnemar, paired_bootstrap
+from experiments.pointnav_stats import mcnemar
 from experiments.pointnav_summary import read_records
 from pointnav_env.provenance import provenance, write_json
 
@@ -59,7 +59,8 @@ def compare(folders: list[Path], agent: str | None = None) -> list[dict[str, Any
         if folder != folders[0]:
             m = mcnemar(succ, base)
             row.update(wins=m.only_a, losses=m.only_b, mcnemar_p=m.p_value,
-                       spl_diff=paired_bootstrap(spl, [runs[0][k]["spl"] for k in keys])["diff"])
+                       spl_diff=float(np.mean(spl)) - float(np.mean([runs[0][k]["spl"]
+                                                                     for k in keys])))
         rows.append(row)
     return rows
 

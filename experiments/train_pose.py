@@ -145,7 +145,10 @@ def load_walks(paths: list[Path]) -> Walks:
 def split_holdout(paths: list[Path], holdout_scenes: int) -> tuple[list[Path], list[Path]]:
     """(training walks, held-out walks): the held-out ones are those of the last
     ``holdout_scenes`` houses by sorted id."""
-    scene = {p: str(np.load(p)["scene"]) for p in paths}
+    scene = {}
+    for p in paths:
+        with np.load(p) as z:
+            scene[p] = str(z["scene"])
     held = set(sorted(set(scene.values()))[-holdout_scenes:]) if holdout_scenes > 0 else set()
     train = [p for p in paths if scene[p] not in held]
     if not train:

@@ -79,7 +79,7 @@ def test_on_a_noisy_trajectory_heading_drifts_far_less_than_odometry():
     import gymnasium as gym
 
     import pointnav_env  # noqa: F401 - registers the env
-    from pointnav_env.follower import ShortestPathFollower
+    from pointnav_env.follower import ShortestPathFollower, wandering_action
     from pointnav_env.sensors import episode_start, pose_in_start_frame
 
     env = gym.make("IndoPointNav-v0", split="train", num_scenes=1, catalog="none",
@@ -94,10 +94,7 @@ def test_on_a_noisy_trajectory_heading_drifts_far_less_than_odometry():
         est = vo.update(obs["depth"], obs["pose"])
         odo_err.append(abs(math.remainder(float(obs["pose"][2]) - true[2], 2 * math.pi)))
         vo_err.append(abs(math.remainder(est[2] - true[2], 2 * math.pi)))
-        action = follower.act()
-        if action == 0 or rng.random() < 0.2:
-            action = int(rng.integers(1, 4))
-        obs, _, term, trunc, _ = env.step(action)
+        obs, _, term, trunc, _ = env.step(wandering_action(follower, rng, 0.2))
         if term or trunc:
             break
     env.close()

@@ -115,7 +115,7 @@ def test_the_shipped_network_corrects_odometry_steps_on_a_train_walk():
 
     import pointnav_env  # noqa: F401 - registers the env
     from agents.depth_odometry import planar_scan
-    from pointnav_env.follower import ShortestPathFollower
+    from pointnav_env.follower import ShortestPathFollower, wandering_action
     from pointnav_env.sensors import episode_start, pose_in_start_frame
 
     est = LearnedOdometry()
@@ -137,10 +137,7 @@ def test_the_shipped_network_corrects_odometry_steps_on_a_train_walk():
                 d = inc - t
                 err[k].append((math.hypot(d[0], d[1]), abs(se2.wrap_angle(d[2]))))
         prev = (scan, sensed, true)
-        action = follower.act()
-        if action == 0 or rng.random() < 0.2:
-            action = int(rng.integers(1, 4))
-        obs, _, term, trunc, _ = env.step(action)
+        obs, _, term, trunc, _ = env.step(wandering_action(follower, rng, 0.2))
         if term or trunc:
             break
     env.close()
