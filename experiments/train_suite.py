@@ -1,11 +1,14 @@
 """Train every model of the thesis' tables, one run after another, resumably.
 
     python -m experiments.train_suite --suite models     # IndoLayout, ANS, OccAnt, OccAnt RGBD
-    python -m experiments.train_suite --suite ablation   # base, +boundary, +disc, +attention
+    python -m experiments.train_suite --suite ablation   # base, +boundary, +disc, +attention, all
+    python -m experiments.train_suite --suite ablation --encoder efficientnet_lite0 \
+        --precision fp32 --runs runs/ablation_effl0      # Table 6.2 with the shipped encoder
 
-Each run goes to ``<runs>/<run name>`` with the ``cpu`` preset (or ``--preset``); finished runs
-(with ``summary.json``) are skipped and interrupted ones resume. The ablation's "all" row is
-the ``indolayout`` run of the models suite (the same config)."""
+Each run goes to ``<runs>/<run name>`` with the ``cpu`` preset (or ``--preset``) and the
+options given (the same for every run of the suite, so the rows differ only in their switches);
+finished runs (with ``summary.json``) are skipped and interrupted ones resume. The ablation's
+"all" row is its ``indolayout`` run, the same config as the models suite's."""
 
 from __future__ import annotations
 
@@ -23,6 +26,7 @@ SUITES: dict[str, dict[str, dict]] = {
         "ablation_boundary": {"attention": False, "discriminator": False},
         "ablation_discriminator": {"attention": False, "boundary": False},
         "ablation_attention": {"discriminator": False, "boundary": False},
+        "indolayout": {},
     },
 }
 
@@ -34,7 +38,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--data", default="data/indoscene")
     p.add_argument("--runs", default="runs")
     p.add_argument("--only", default=None, help="comma-separated run names")
+    p.add_argument("--encoder", default=None, help="resnet18 | efficientnet_lite0 (every run)")
+    p.add_argument("--precision", default=None, help="auto | fp32 | bf16 (every run)")
+    p.add_argument("--epochs", type=int, default=None, help="every run's budget (preset's)")
     a = p.parse_args(argv)
+    common = {"encoder": a.encoder, "precision": a.precision, "epochs": a.epochs}
     for suite in a.suite or ["models", "ablation"]:
         for run, over in SUITES[suite].items():
             if a.only and run not in a.only.split(","):
@@ -43,7 +51,8 @@ def main(argv: list[str] | None = None) -> int:
             if (out / "summary.json").exists():
                 print(f"{run}: done already ({out / 'summary.json'})")
                 continue
-            cfg = get_train_config(a.preset, data_root=a.data, **{"model": "indolayout", **over})
+            cfg = get_train_config(a.preset, data_root=a.data,
+                                   **{"model": "indolayout", **common, **over})
             print(f"{run}: {train(cfg, out)}")
     return 0
 

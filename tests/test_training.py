@@ -168,6 +168,8 @@ def test_table_commands_smoke(runs, toy_layout_root, tmp_path):
     from experiments.train_suite import SUITES
 
     for run, over in SUITES["ablation"].items():  # tiny ablation runs beside the models
+        if run == "indolayout":  # the "all" row: the models' run, trained by the fixture
+            continue
         train(_cfg(toy_layout_root, max_steps=1, **over), runs / run, progress=False)
     out = tmp_path / "tables"
     args = ["--data", str(toy_layout_root), "--runs", str(runs), "--out", str(out),
