@@ -27,6 +27,18 @@ odometry, ``python -m experiments.bench_pose``):
    turn in place or a return to a place seen a few keyframes ago is then matched against
    the scans seen there, instead of chaining keyframe to keyframe, whose errors add up.
 
+5. **Gate** (``gate_sigma`` > 0; measured and not used: rejecting matches far from the
+   odometry's prediction made drift worse on ``train`` walks, README "Noisy PointNav").
+6. **Manhattan heading** (``manhattan_gain`` > 0). Indoor walls, and the furniture standing
+   along them, mostly run along two perpendicular directions. The first scan with enough
+   structure fixes those directions in the start frame (the episode starts with no heading
+   error); afterwards each scan's normals, rotated by the estimated heading, are compared
+   with them modulo 90 deg (:func:`manhattan_offset`: a robust mean of the residuals within
+   ``manhattan_window_deg``), and ``manhattan_gain`` of the offset is removed from the
+   heading each step. The submap's matches are relative, so they keep a heading error once
+   made; this is an absolute reference, so heading drift stays bounded where walls are seen.
+   Scans without a clear pair of directions (few inliers) leave the heading alone.
+
 Frames: poses (x, y, yaw) in the episode's start frame, as the ``pose`` sensor gives them;
 increments via :mod:`pointnav_env.se2`.
 """
@@ -53,6 +65,9 @@ class DepthOdometryConfig:
     max_range: float = 4.0            # m: farther points are too sparse at 128 px
     voxel: float = 0.02               # m: scan thinning grid
     max_points: int = 3000            # per scan, after thinning (evenly subsampled)
+    # m: > 0 keeps only the floor cells whose points span at least this height (walls and
+    # furniture sides, not horizontal tops)
+    min_height_span: float = 0.0
     normal_neighbours: int = 6        # keyframe points used for each normal
     max_pair_distance: float = 0.04   # m: farther correspondences are dropped
     huber: float = 0.01               # m: residuals beyond this are down-weighted
@@ -65,6 +80,14 @@ class DepthOdometryConfig:
     keyframe_distance: float = 0.75   # m
     keyframe_angle_deg: float = 30.0
     submap_keyframes: int = 0         # > 0: match against this many recent keyframes (step 4)
+    # > 0: a match whose pose differs from the odometry's prediction by more than this many
+    # standard deviations of one step's odometry noise (Mahalanobis) is rejected: the
+    # prediction is kept (step 5)
+    gate_sigma: float = 0.0
+    manhattan_gain: float = 0.0       # > 0: step 6, the fraction of the offset removed a step
+    manhattan_window_deg: float = 5.0  # residuals (mod 90 deg) counted as inliers
+    manhattan_min_inliers: int = 40    # fewer inlier normals: no measurement this step
+    manhattan_min_fraction: float = 0.3  # or fewer than this share of the scan's normals
     hfov_deg: float = HFOV_DEG
     camera_height: float = CAMERA_HEIGHT
 
@@ -79,8 +102,8 @@ class DepthOdometryConfig:
 
 def planar_scan(depth: np.ndarray, config: DepthOdometryConfig | None = None) -> np.ndarray:
     """(N, 2) float64 floor-plane points (forward, left; m) of the obstacle-band pixels of a
-    depth image, thinned to one per ``voxel`` cell (the cell's mean) and at most
-    ``max_points``."""
+    depth image, thinned to one per ``voxel`` cell (the cell's mean), only the cells whose
+    points span ``min_height_span`` m of height (when > 0), and at most ``max_points``."""
     c = config or DepthOdometryConfig()
     p = depth_points(depth, c.hfov_deg, c.camera_height)
     keep = (p[:, 2] >= OBSTACLE_MIN_HEIGHT) & (p[:, 2] <= OBSTACLE_MAX_HEIGHT) & (
@@ -90,12 +113,61 @@ def planar_scan(depth: np.ndarray, config: DepthOdometryConfig | None = None) ->
         return np.zeros((0, 2))
     cells = np.floor(xy / c.voxel).astype(np.int64)
     _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
     sums = np.zeros((len(counts), 2))
-    np.add.at(sums, inverse.reshape(-1), xy)
+    np.add.at(sums, inverse, xy)
     pts = sums / counts[:, None]
+    if c.min_height_span > 0:
+        # vertical surfaces only: a table top or a bed seen from above fills floor cells at
+        # one height, in rows that follow the camera's pixel rows (they turn with the view)
+        z = p[keep, 2]
+        low, high = np.full(len(counts), np.inf), np.full(len(counts), -np.inf)
+        np.minimum.at(low, inverse, z)
+        np.maximum.at(high, inverse, z)
+        pts = pts[high - low >= c.min_height_span]
     if len(pts) > c.max_points:
         pts = pts[np.linspace(0, len(pts) - 1, c.max_points).astype(np.int64)]
     return pts
+
+
+def manhattan_offset(normals: np.ndarray, heading: float, reference: float,
+                     window_deg: float, min_inliers: int, min_fraction: float = 0.0
+                     ) -> float | None:
+    """The heading offset (rad) that best aligns a scan's normal directions (N, 2) in the
+    agent frame, rotated by ``heading``, with the directions ``reference`` + k * 90 deg: the
+    mean of the residuals modulo 90 deg within ``window_deg`` of their mode (sought within
+    3 x the window of 0, then refined within the window). ``None`` when fewer than
+    ``min_inliers`` normals, or fewer than ``min_fraction`` of them, are inliers."""
+    if len(normals) < min_inliers:
+        return None
+    quarter = math.pi / 2
+    angles = np.arctan2(normals[:, 1], normals[:, 0]) + heading - reference
+    res = (angles + quarter / 2) % quarter - quarter / 2          # in [-45, 45) deg
+    window = math.radians(window_deg)
+    centre = 0.0
+    for width in (3 * window, window):
+        inl = np.abs(res - centre) <= width
+        if inl.sum() < max(min_inliers, min_fraction * len(res)):
+            return None
+        centre = float(res[inl].mean())
+    return centre
+
+
+def manhattan_reference(normals: np.ndarray, heading: float, window_deg: float,
+                        min_inliers: int, min_fraction: float) -> float | None:
+    """The directions (rad, modulo 90 deg, in the frame ``heading`` is in) that a scan's
+    normals (N, 2, agent frame) line up with: the peak of their histogram modulo 90 deg
+    (1 deg bins, counted within ``window_deg``), refined by :func:`manhattan_offset`; ``None``
+    when fewer than ``min_inliers`` normals or ``min_fraction`` of them are near the peak."""
+    if len(normals) < min_inliers:
+        return None
+    deg = np.degrees(np.arctan2(normals[:, 1], normals[:, 0]) + heading) % 90.0
+    hist = np.bincount(np.floor(deg).astype(np.int64) % 90, minlength=90).astype(np.float64)
+    w = int(round(window_deg))
+    near = sum(np.roll(hist, k) for k in range(-w, w + 1))           # circular window sums
+    peak = math.radians(float(np.argmax(near)) + 0.5)
+    offset = manhattan_offset(normals, heading, peak, window_deg, min_inliers, min_fraction)
+    return None if offset is None else peak + offset
 
 
 def scan_normals(points: np.ndarray, k: int) -> np.ndarray:
@@ -128,6 +200,8 @@ class DepthOdometry:
     noise_multiplier: float = 1.0     # the odometry noise level the prior assumes
     pose: np.ndarray | None = None
     last_pairs: int = 0
+    rejected: int = 0                 # matches rejected by the gate this episode
+    manhattan: float | None = None    # the episode's wall directions (rad, mod 90 deg)
     _key: _Keyframe | None = None
     _last_sensed: np.ndarray | None = None
     _submap: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
@@ -135,6 +209,7 @@ class DepthOdometry:
 
     def reset(self) -> None:
         self.pose, self._key, self.last_pairs, self._last_sensed = None, None, 0, None
+        self.rejected, self.manhattan = 0, None
         self._submap, self._submap_key = [], None
 
     def _keyframe(self, pose: np.ndarray, sensed: np.ndarray, scan: np.ndarray) -> None:
@@ -163,6 +238,7 @@ class DepthOdometry:
         scan = planar_scan(depth, self.config)
         if self.pose is None or self._key is None:
             self.pose, self._last_sensed = sensed.copy(), sensed.copy()
+            self._manhattan(scan)
             self._keyframe(self.pose, sensed, scan)
             return self.pose
         key = self._key
@@ -176,13 +252,51 @@ class DepthOdometry:
             # start from the last estimate advanced by this step's odometry increment:
             # closer than the prior, whose error grows with the steps since the keyframe
             inc, self.last_pairs = self.match(key, scan, prior, se2.relative(key.pose, predicted))
-        self.pose, self._last_sensed = se2.compose(key.pose, inc), sensed.copy()
         c = self.config
+        pose = se2.compose(key.pose, inc)
+        if c.gate_sigma > 0 and self.correction_sigma(predicted, pose) > c.gate_sigma:
+            self.rejected += 1
+            pose, inc = predicted, se2.relative(key.pose, predicted)
+        self.pose, self._last_sensed = pose, sensed.copy()
+        if self._manhattan(scan):
+            # the keyframe moves with the estimate (the correction is rigid about the agent),
+            # so that the increment since it, and the odometry prior, stay as matched
+            key.pose = se2.compose(self.pose, se2.relative(pose, key.pose))
         if (math.hypot(inc[0], inc[1]) > c.keyframe_distance
                 or abs(inc[2]) > math.radians(c.keyframe_angle_deg)
                 or self.last_pairs < c.min_pairs):
             self._keyframe(self.pose, sensed, scan)
         return self.pose
+
+    def _manhattan(self, scan: np.ndarray) -> bool:
+        """Step 6 on this step's scan: fix the episode's wall directions (the first scan with
+        enough structure) or pull the heading toward them; whether the heading changed."""
+        c = self.config
+        if c.manhattan_gain <= 0 or len(scan) < c.manhattan_min_inliers:
+            return False
+        normals = scan_normals(scan, c.normal_neighbours)
+        if self.manhattan is None:
+            self.manhattan = manhattan_reference(normals, float(self.pose[2]),
+                                                 c.manhattan_window_deg, c.manhattan_min_inliers,
+                                                 c.manhattan_min_fraction)
+            return False
+        offset = manhattan_offset(normals, float(self.pose[2]), self.manhattan,
+                                  c.manhattan_window_deg, c.manhattan_min_inliers,
+                                  c.manhattan_min_fraction)
+        if offset is None:
+            return False
+        self.pose = self.pose.copy()
+        self.pose[2] = float(wrap_angle(self.pose[2] - c.manhattan_gain * offset))
+        return True
+
+    def correction_sigma(self, predicted: np.ndarray, pose: np.ndarray) -> float:
+        """How far ``pose`` is from the odometry's ``predicted`` pose, in standard deviations
+        of one step's odometry noise (Mahalanobis distance in the predicted frame)."""
+        c = self.config
+        d = se2.relative(predicted, pose)
+        std = np.array([c.prior_std[0], c.prior_std[1], math.radians(c.prior_std[2])]) * \
+            max(self.noise_multiplier, 1e-3)
+        return float(np.sqrt(np.sum((d / std) ** 2)))
 
     def match(self, key: _Keyframe, scan: np.ndarray, prior: np.ndarray,
               guess: np.ndarray | None = None, steps: float | None = None

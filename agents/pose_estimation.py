@@ -19,6 +19,12 @@ Sources (the increment predicts, a match corrects):
   :data:`SUBMAP_KEYFRAMES` keyframes' scans instead of the last keyframe alone
   (:class:`agents.depth_odometry.DepthOdometry`, step 4): fine 2 cm points, never a
   mapper's prediction.
+* ``depth+manhattan``: ``depth+submap`` with the Manhattan heading step
+  (:class:`agents.depth_odometry.DepthOdometry`, step 6): each scan's wall directions,
+  compared modulo 90 deg with the episode's first ones, pull the heading back by
+  :data:`MANHATTAN_GAIN` of their offset a step. An absolute heading reference for
+  buildings whose walls run along two perpendicular directions (every generated house; most
+  real ones); scans without such structure leave the heading to the submap.
 * ``learned``: the odometry increments, each corrected by a small CNN from the two frames'
   depth scans (:mod:`agents.learned_pose`, as ANS / OccAnt's pose estimators; shipped
   weights ``agents/weights/pose_net.pt``).
@@ -38,8 +44,9 @@ from agents.global_map import GlobalMapConfig, global_grid, probs_to_channels, r
 from agents.pose_correction import PoseCorrectionConfig, compose_increment, match_pose
 
 POSE_ESTIMATORS = ("none", "scan", "depth", "depth+scan", "depth+depthmap", "depth+submap",
-                   "learned")
+                   "depth+manhattan", "learned")
 SUBMAP_KEYFRAMES = 60  # chosen on train walks: results/pose/train_submap_selection/
+MANHATTAN_GAIN = 0.3   # chosen on train walks: results/pose/train_manhattan_selection/
 
 
 def needs_depth(source: str) -> bool:
@@ -76,9 +83,13 @@ class PoseEstimator:
         self.grid = global_grid(self.map_cfg)
         self.search = search or PoseCorrectionConfig()
         self.depth_odometry_cfg = depth_odometry or DepthOdometryConfig()
-        if source == "depth+submap" and self.depth_odometry_cfg.submap_keyframes == 0:
+        if source in ("depth+submap", "depth+manhattan") and \
+                self.depth_odometry_cfg.submap_keyframes == 0:
             self.depth_odometry_cfg = replace(self.depth_odometry_cfg,
                                               submap_keyframes=SUBMAP_KEYFRAMES)
+        if source == "depth+manhattan" and self.depth_odometry_cfg.manhattan_gain == 0:
+            self.depth_odometry_cfg = replace(self.depth_odometry_cfg,
+                                              manhattan_gain=MANHATTAN_GAIN)
         self.odometry_noise = float(odometry_noise)
         self.own_map = bool(own_map) or source == "depth+depthmap"
         self._depth_mapper = None
@@ -127,7 +138,7 @@ class PoseEstimator:
                              "add 'depth' to the env's sensors")
         reading = (np.array(self.odometry.update(observation["depth"], sensed), np.float64)
                    if self.odometry is not None else sensed)
-        if self.source in ("none", "depth", "depth+submap", "learned"):
+        if self.source in ("none", "depth", "depth+submap", "depth+manhattan", "learned"):
             pose = reading
         else:
             matched = (self._depth_mapper.predict(observation) if self._depth_mapper is not None

@@ -40,7 +40,7 @@ from pointnav_env import se2
 from pointnav_env.provenance import provenance, write_json
 
 ESTIMATORS = ("odometry", "scan", "depth", "depth+scan", "depth+depthmap", "depth+submap",
-              "learned")
+              "depth+manhattan", "learned")
 
 
 @dataclass
@@ -55,13 +55,35 @@ class PoseBenchConfig:
     out: str = "results/pose"
     estimators: str = ",".join(ESTIMATORS)  # comma-separated subset
     submap_keyframes: int = 0  # 0: agents.pose_estimation.SUBMAP_KEYFRAMES
+    # extra rows with other depth-odometry rules, ';'-separated NAME=ESTIMATOR:KEY=VALUE,...
+    # (KEY: a field of agents.depth_odometry.DepthOdometryConfig), e.g.
+    # "gate4=depth+submap:gate_sigma=4;kf30=depth+submap:submap_keyframes=30"
+    variants: str = ""
+
+    def variant_specs(self) -> dict[str, tuple[str, DepthOdometryConfig]]:
+        """Each variant's estimator and depth-odometry rules, by row name."""
+        from agents.navigator_config import navigator_config  # noqa: PLC0415
+
+        out: dict[str, tuple[str, DepthOdometryConfig]] = {}
+        for spec in filter(None, (v.strip() for v in self.variants.split(";"))):
+            name, _, rest = spec.partition("=")
+            source, _, keys = rest.partition(":")
+            if not name or source not in ESTIMATORS or source in ("odometry", "learned"):
+                raise ValueError(f"variant {spec!r}: write NAME=ESTIMATOR:KEY=VALUE,... with "
+                                 f"a depth estimator ({', '.join(ESTIMATORS[2:7])})")
+            pairs = dict(kv.split("=", 1) for kv in keys.split(",") if kv)
+            base = dict(submap_keyframes=self.submap_keyframes) if self.submap_keyframes else {}
+            cfg = navigator_config({f"depth_odometry.{k}": v
+                                    for k, v in {**base, **pairs}.items()}).depth_odometry
+            out[name] = (source, cfg)
+        return out
 
     def names(self) -> tuple[str, ...]:
         names = tuple(n.strip() for n in self.estimators.split(",") if n.strip())
         unknown = [n for n in names if n not in ESTIMATORS]
-        if unknown or not names:
+        if unknown or not (names or self.variants):
             raise ValueError(f"unknown estimators {unknown}; valid: {', '.join(ESTIMATORS)}")
-        return names
+        return names + tuple(self.variant_specs())
 
 
 def run_trajectory(env, seed: int, cfg: PoseBenchConfig) -> dict[str, Any]:
@@ -77,10 +99,12 @@ def run_trajectory(env, seed: int, cfg: PoseBenchConfig) -> dict[str, Any]:
     names = cfg.names()
     odometry_cfg = (DepthOdometryConfig(submap_keyframes=cfg.submap_keyframes)
                     if cfg.submap_keyframes else None)
-    estimators = {name: PoseEstimator(name, odometry_noise=max(cfg.noise, 1e-3), own_map=True,
-                                      depth_odometry=odometry_cfg if name == "depth+submap"
-                                      else None)
-                  for name in names if name != "odometry"}
+    specs = {name: (name, odometry_cfg if name == "depth+submap" else None)
+             for name in names if name != "odometry"}
+    specs.update(cfg.variant_specs())
+    estimators = {name: PoseEstimator(source, odometry_noise=max(cfg.noise, 1e-3), own_map=True,
+                                      depth_odometry=rules)
+                  for name, (source, rules) in specs.items()}
     poses: dict[str, list[np.ndarray]] = {k: [] for k in ("true", "odometry", *names)}
     seconds = dict.fromkeys(names, 0.0)
     for _ in range(cfg.steps):
@@ -207,7 +231,7 @@ def main(argv: list[str] | None = None) -> int:
                   "poses": {k: v.round(5).tolist() for k, v in r["poses"].items()}}
                  for r in runs], "provenance": provenance(asdict(cfg))})
     for r in rows:
-        print(f"{r['estimator']:9s} step {r['step_translation_mm']:6.2f} mm "
+        print(f"{r['estimator']:12s} step {r['step_translation_mm']:6.2f} mm "
               f"{r['step_heading_deg']:.3f} deg | drift@100 {r['drift_100_median_m']:.3f} m "
               f"@500 {r['drift_500_median_m']:.3f} m ({r['heading_500_median_deg']:.2f} deg) | "
               f"{r['ms_per_step']:.1f} ms")

@@ -131,3 +131,98 @@ def test_a_submap_closes_the_loop_when_turning_in_place():
     assert np.mean(final["submap"]) < math.radians(4.0)
     with pytest.raises(ValueError, match="submap_keyframes"):
         DepthOdometryConfig(submap_keyframes=-1)
+
+
+def test_correction_sigma_is_the_mahalanobis_distance_of_one_odometry_step():
+    vo = DepthOdometry(noise_multiplier=2.0)              # std 2 cm, 2 cm, 1 deg a step
+    predicted = np.array([1.0, 2.0, math.pi / 2])          # facing +y
+    moved = se2.compose(predicted, np.array([0.06, -0.02, math.radians(2.0)]))
+    expected = math.sqrt((0.06 / 0.02) ** 2 + (0.02 / 0.02) ** 2 + 2.0 ** 2)
+    assert vo.correction_sigma(predicted, moved) == pytest.approx(expected, rel=1e-9)
+    assert vo.correction_sigma(predicted, predicted) == 0.0
+
+
+@pytest.mark.parametrize("gate", [0.0, 4.0])
+def test_the_gate_rejects_a_match_far_from_the_odometry_prediction(gate, monkeypatch):
+    """A wrong match (here: forced to be 0.3 m and 5 deg off the odometry's prediction) is
+    kept without the gate and rejected with it; a match within the gate is kept either way."""
+    cfg = DepthOdometryConfig(submap_keyframes=10, gate_sigma=gate)
+    vo = DepthOdometry(cfg)
+    vo.update(_wall_depth(2.0), np.zeros(3))
+    sensed = np.array([0.25, 0.0, 0.0])                    # the odometry: 0.25 m ahead
+    wrong = np.array([0.55, 0.0, math.radians(5.0)])
+    monkeypatch.setattr(vo, "match", lambda *a, **k: (wrong.copy(), 500))
+    est = vo.update(_wall_depth(1.75), sensed)
+    if gate:
+        np.testing.assert_allclose(est, sensed, atol=1e-12)
+        assert vo.rejected == 1
+    else:
+        np.testing.assert_allclose(est, wrong, atol=1e-12)
+        assert vo.rejected == 0
+    close = se2.compose(sensed, np.array([0.02, 0.01, math.radians(0.5)]))   # about 2.4 sigma
+    monkeypatch.setattr(vo, "match", lambda *a, **k: (close.copy(), 500))
+    np.testing.assert_allclose(vo.update(_wall_depth(1.75), sensed), close, atol=1e-12)
+
+
+def test_manhattan_offset_measures_the_heading_error_against_the_walls():
+    """Walls along x and y seen from a pose turned 0.3 rad: the normals rotated by a heading
+    estimate 2 deg too large are 2 deg off the axes (modulo 90 deg), whatever clutter adds."""
+    from agents.depth_odometry import manhattan_offset, manhattan_reference
+
+    truth = np.array([0.4, -0.2, 0.3])
+    rng = np.random.default_rng(0)
+    clutter = rng.uniform(-1.4, 1.4, (120, 2))             # scattered points: random normals
+    seen = _seen_from(np.concatenate([_room(), clutter]), truth)
+    normals = scan_normals(seen, 6)
+    err = math.radians(2.0)
+    off = manhattan_offset(normals, truth[2] + err, 0.0, 5.0, 150)
+    assert off == pytest.approx(err, abs=math.radians(0.1))
+    # the reference from the true heading: the axes (0 modulo 90 deg)
+    ref = manhattan_reference(normals, truth[2], 5.0, 150, 0.3)
+    assert abs(math.remainder(ref, math.pi / 2)) < math.radians(0.1)
+    # too few normals, or none near the axes: no measurement
+    assert manhattan_offset(normals[:100], truth[2], 0.0, 5.0, 150) is None
+    diagonal = scan_normals(_seen_from(_room(), truth + np.array([0, 0, math.pi / 4])), 6)
+    assert manhattan_offset(diagonal, truth[2], 0.0, 5.0, 150) is None
+
+
+@pytest.mark.slow
+def test_the_manhattan_step_bounds_heading_drift_on_a_noisy_walk():
+    """A 300-step noisy walk at 3x odometry noise (a house's walls are axis-aligned): with
+    the Manhattan step the submap odometry's final heading error is far below the one
+    without it, and the episode's wall directions are the axes (the walk starts with no
+    heading error)."""
+    import gymnasium as gym
+
+    import pointnav_env  # noqa: F401 - registers the env
+    from pointnav_env.follower import ShortestPathFollower, wandering_action
+    from pointnav_env.sensors import episode_start, pose_in_start_frame
+
+    errs = {"off": [], "on": []}
+    for seed in (3, 4):
+        env = gym.make("IndoPointNav-v0", split="train", num_scenes=2, catalog="none",
+                       sensors=("depth", "pose"), actuation_noise=1.0, odometry_noise=3.0)
+        u = env.unwrapped
+        obs, _ = env.reset(seed=seed)
+        follower, rng = ShortestPathFollower(u), np.random.default_rng(seed)
+        vos = {"off": DepthOdometry(DepthOdometryConfig(submap_keyframes=60),
+                                    noise_multiplier=3.0),
+               "on": DepthOdometry(DepthOdometryConfig(submap_keyframes=60,
+                                                       manhattan_gain=0.3),
+                                   noise_multiplier=3.0)}
+        for _ in range(300):
+            est = {k: vo.update(obs["depth"], obs["pose"]) for k, vo in vos.items()}
+            a = u.sim.agent
+            true = pose_in_start_frame(a.x, a.y, a.yaw, episode_start(u.episode))
+            obs, _, term, trunc, _ = env.step(wandering_action(follower, rng, 0.2))
+            if term or trunc:
+                break
+        env.close()
+        # the episode starts at a random yaw in the house: the walls are at -yaw (mod 90)
+        start_yaw = float(episode_start(u.episode)[2])
+        ref = vos["on"].manhattan
+        assert ref is not None
+        assert abs(math.remainder(ref + start_yaw, math.pi / 2)) < math.radians(0.5)
+        for k, e in est.items():
+            errs[k].append(abs(math.remainder(e[2] - true[2], 2 * math.pi)))
+    assert np.mean(errs["on"]) < 0.5 * np.mean(errs["off"]), errs

@@ -99,6 +99,7 @@ def _corrected_run(odometry_noise: float, steps: int = 80, estimator: str = "sca
 
 
 @pytest.mark.parametrize("estimator", ["scan", "depth", "depth+depthmap", "depth+submap",
+                                       "depth+manhattan",
                                        pytest.param("depth+scan", marks=pytest.mark.slow)])
 def test_pose_estimators_keep_an_exact_pose_and_drift_less_than_the_sensor(estimator):
     corrected, sensor = _corrected_run(0.0, estimator=estimator)

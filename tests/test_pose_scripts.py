@@ -40,9 +40,12 @@ def test_bench_pose_rows_match_its_trajectories(tmp_path):
 
     out = tmp_path / "bench"
     assert main(["--trajectories", "2", "--steps", "12", "--num-scenes", "2",
-                 "--estimators", "odometry,depth,depth+submap", "--out", str(out)]) == 0
+                 "--estimators", "odometry,depth,depth+submap", "--variants",
+                 "same=depth+submap:submap_keyframes=60", "--out", str(out)]) == 0
     rows = {r["estimator"]: r for r in json.loads((out / "bench_pose.json").read_text())["rows"]}
-    assert set(rows) == {"odometry", "depth", "depth+submap"}
+    assert set(rows) == {"odometry", "depth", "depth+submap", "same"}
+    # a variant with the estimator's own rules is the estimator, step for step
+    assert rows["same"]["drift_100_median_m"] == rows["depth+submap"]["drift_100_median_m"]
     runs = json.loads((out / "trajectories.json").read_text())["runs"]
     final = [math.hypot(*(np.array(r["poses"]["odometry"][-1][:2])
                           - np.array(r["poses"]["true"][-1][:2]))) for r in runs]
@@ -51,3 +54,11 @@ def test_bench_pose_rows_match_its_trajectories(tmp_path):
     assert (out / "drift.png").stat().st_size > 1000
     with pytest.raises(SystemExit):
         main(["--estimators", "odometry,gps", "--out", str(out)])
+    from experiments.bench_pose import PoseBenchConfig
+
+    with pytest.raises(ValueError, match="unknown setting 'gate'"):
+        PoseBenchConfig(variants="g=depth+submap:gate=4").names()
+    with pytest.raises(ValueError, match="NAME=ESTIMATOR"):
+        PoseBenchConfig(variants="g=learned:gate_sigma=4").names()
+    with pytest.raises(SystemExit):
+        main(["--variants", "g=depth+submap:gate=4", "--out", str(out)])
