@@ -3,7 +3,7 @@
     python -m experiments.train_suite --suite models     # IndoLayout, ANS, OccAnt, OccAnt RGBD
     python -m experiments.train_suite --suite ablation   # base, +boundary, +disc, +attention, all
     python -m experiments.train_suite --suite ablation --encoder efficientnet_lite0 \
-        --precision fp32 --runs runs/ablation_effl0      # Table 6.2 with the shipped encoder
+        --precision fp32 --max-steps 600 --runs runs/ablation_effl0   # Table 6.2, shipped encoder
 
 Each run goes to ``<runs>/<run name>`` with the ``cpu`` preset (or ``--preset``) and the
 options given (the same for every run of the suite, so the rows differ only in their switches);
@@ -41,8 +41,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--encoder", default=None, help="resnet18 | efficientnet_lite0 (every run)")
     p.add_argument("--precision", default=None, help="auto | fp32 | bf16 (every run)")
     p.add_argument("--epochs", type=int, default=None, help="every run's budget (preset's)")
+    p.add_argument("--max-steps", type=int, default=None,
+                   help="every run's budget in steps (the schedule ends there)")
     a = p.parse_args(argv)
-    common = {"encoder": a.encoder, "precision": a.precision, "epochs": a.epochs}
+    common = {"encoder": a.encoder, "precision": a.precision, "epochs": a.epochs,
+              "max_steps": a.max_steps}
     for suite in a.suite or ["models", "ablation"]:
         for run, over in SUITES[suite].items():
             if a.only and run not in a.only.split(","):
