@@ -27,8 +27,11 @@ odometry, ``python -m experiments.bench_pose``):
    turn in place or a return to a place seen a few keyframes ago is then matched against
    the scans seen there, instead of chaining keyframe to keyframe, whose errors add up.
 
-5. **Gate** (``gate_sigma`` > 0; measured and not used: rejecting matches far from the
-   odometry's prediction made drift worse on ``train`` walks, README "Noisy PointNav").
+5. **Gate** (``gate_sigma`` > 0): a match whose pose is more than ``gate_sigma`` standard
+   deviations of one step's odometry noise from the odometry's prediction (Mahalanobis) is
+   rejected and the prediction kept. Measured on ``train`` walks: 3 or 4 sigma reject good
+   corrections and drift more; 6 sigma changes nothing there and rejects the rare wrong
+   matches of navigating agents (an 8 cm jump on a turn, README "Noisy PointNav").
 6. **Manhattan heading** (``manhattan_gain`` > 0). Indoor walls, and the furniture standing
    along them, mostly run along two perpendicular directions. The first scan with enough
    structure fixes those directions in the start frame (the episode starts with no heading

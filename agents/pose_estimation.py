@@ -19,10 +19,14 @@ Sources (the increment predicts, a match corrects):
   :data:`SUBMAP_KEYFRAMES` keyframes' scans instead of the last keyframe alone
   (:class:`agents.depth_odometry.DepthOdometry`, step 4): fine 2 cm points, never a
   mapper's prediction.
-* ``depth+manhattan``: ``depth+submap`` with the Manhattan heading step
-  (:class:`agents.depth_odometry.DepthOdometry`, step 6): each scan's wall directions,
-  compared modulo 90 deg with the episode's first ones, pull the heading back by
-  :data:`MANHATTAN_GAIN` of their offset a step. An absolute heading reference for
+* ``depth+manhattan``: ``depth+submap`` on vertical surfaces only (floor cells whose points
+  span :data:`MIN_HEIGHT_SPAN` of height: a table top seen from above fills cells in rows
+  that turn with the camera, and was matched as if it were a wall) and with the Manhattan
+  heading step (:class:`agents.depth_odometry.DepthOdometry`, step 6): each scan's wall
+  directions, compared modulo 90 deg with the episode's first ones, pull the heading back by
+  :data:`MANHATTAN_GAIN` of their offset a step; a match more than :data:`GATE_SIGMA`
+  standard deviations of one step's odometry noise away from the prediction is rejected
+  (step 5: a wrong match, measured, not a drift). An absolute heading reference for
   buildings whose walls run along two perpendicular directions (every generated house; most
   real ones); scans without such structure leave the heading to the submap.
 * ``learned``: the odometry increments, each corrected by a small CNN from the two frames'
@@ -46,7 +50,16 @@ from agents.pose_correction import PoseCorrectionConfig, compose_increment, matc
 POSE_ESTIMATORS = ("none", "scan", "depth", "depth+scan", "depth+depthmap", "depth+submap",
                    "depth+manhattan", "learned")
 SUBMAP_KEYFRAMES = 60  # chosen on train walks: results/pose/train_submap_selection/
-MANHATTAN_GAIN = 0.3   # chosen on train walks: results/pose/train_manhattan_selection/
+MIN_HEIGHT_SPAN = 0.1  # m; chosen on train PointNav: results/pointnav/noise_v5/train/
+MANHATTAN_GAIN = 0.1   # chosen on train PointNav: results/pointnav/noise_v5/train/
+GATE_SIGMA = 6.0       # chosen on train PointNav: results/pointnav/noise_v5/train/
+# the depth odometry's rules (agents.depth_odometry.DepthOdometryConfig) of each estimator
+ESTIMATOR_RULES: dict[str, dict[str, float]] = {
+    "depth+submap": {"submap_keyframes": SUBMAP_KEYFRAMES},
+    "depth+manhattan": {"submap_keyframes": SUBMAP_KEYFRAMES,
+                        "min_height_span": MIN_HEIGHT_SPAN, "manhattan_gain": MANHATTAN_GAIN,
+                        "gate_sigma": GATE_SIGMA},
+}
 
 
 def needs_depth(source: str) -> bool:
@@ -83,13 +96,12 @@ class PoseEstimator:
         self.grid = global_grid(self.map_cfg)
         self.search = search or PoseCorrectionConfig()
         self.depth_odometry_cfg = depth_odometry or DepthOdometryConfig()
-        if source in ("depth+submap", "depth+manhattan") and \
-                self.depth_odometry_cfg.submap_keyframes == 0:
-            self.depth_odometry_cfg = replace(self.depth_odometry_cfg,
-                                              submap_keyframes=SUBMAP_KEYFRAMES)
-        if source == "depth+manhattan" and self.depth_odometry_cfg.manhattan_gain == 0:
-            self.depth_odometry_cfg = replace(self.depth_odometry_cfg,
-                                              manhattan_gain=MANHATTAN_GAIN)
+        # the estimator's own rules, where the given config leaves them at their defaults
+        default = DepthOdometryConfig()
+        rules = {k: v for k, v in ESTIMATOR_RULES.get(source, {}).items()
+                 if getattr(self.depth_odometry_cfg, k) == getattr(default, k)}
+        if rules:
+            self.depth_odometry_cfg = replace(self.depth_odometry_cfg, **rules)
         self.odometry_noise = float(odometry_noise)
         self.own_map = bool(own_map) or source == "depth+depthmap"
         self._depth_mapper = None

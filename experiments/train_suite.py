@@ -3,7 +3,7 @@
     python -m experiments.train_suite --suite models     # IndoLayout, ANS, OccAnt, OccAnt RGBD
     python -m experiments.train_suite --suite ablation   # base, +boundary, +disc, +attention, all
     python -m experiments.train_suite --suite ablation --encoder efficientnet_lite0 \
-        --precision fp32 --max-steps 600 --runs runs/ablation_effl0   # Table 6.2, shipped encoder
+        --precision fp32 --max-steps 400 --runs runs/ablation_effl0   # Table 6.2, shipped encoder
 
 Each run goes to ``<runs>/<run name>`` with the ``cpu`` preset (or ``--preset``) and the
 options given (the same for every run of the suite, so the rows differ only in their switches);

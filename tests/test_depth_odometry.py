@@ -226,3 +226,24 @@ def test_the_manhattan_step_bounds_heading_drift_on_a_noisy_walk():
         for k, e in est.items():
             errs[k].append(abs(math.remainder(e[2] - true[2], 2 * math.pi)))
     assert np.mean(errs["on"]) < 0.5 * np.mean(errs["off"]), errs
+
+
+def test_the_height_span_filter_keeps_walls_and_drops_horizontal_tops():
+    """A wall 3 m ahead over the upper rows and a table top 0.5 m below the camera over the
+    lower rows: without the filter both are in the scan; with a 0.1 m span only the wall,
+    whose floor cells each hold a column of points."""
+    from pointnav_env.conventions import CAMERA_HEIGHT
+    from pointnav_env.local_maps import _pixel_rays
+
+    size = 128
+    _, up = _pixel_rays(size, size, 90.0)
+    depth = np.full((size, size), 3.0, np.float32)                # the wall
+    below = up < -0.5 / 3.0                                       # rays that hit the top first
+    depth[below] = -0.5 / up[below]                               # z-depth of the table top
+    top = CAMERA_HEIGHT - 0.5
+    assert 0.2 < top < 1.5                                         # inside the obstacle band
+    everything = planar_scan(depth, DepthOdometryConfig())
+    walls = planar_scan(depth, DepthOdometryConfig(min_height_span=0.1))
+    assert (everything[:, 0] < 2.9).sum() > 100                    # the top's cells
+    assert len(walls) > 50
+    np.testing.assert_allclose(walls[:, 0], 3.0, atol=1e-5)        # only the wall is left

@@ -68,3 +68,19 @@ def test_none_is_the_sensor_and_bad_input_is_named(noisy_walk):
     scan.update(observations[0], one_hot(observations[0]["local_map"]))
     with pytest.raises(ValueError, match="local map"):
         scan.update(observations[1])
+
+
+def test_each_depth_estimator_brings_its_rules_and_keeps_the_callers():
+    from agents.depth_odometry import DepthOdometryConfig
+    from agents.pose_estimation import ESTIMATOR_RULES, PoseEstimator
+
+    plain = PoseEstimator("depth").depth_odometry_cfg
+    assert plain == DepthOdometryConfig()
+    man = PoseEstimator("depth+manhattan").depth_odometry_cfg
+    for key, value in ESTIMATOR_RULES["depth+manhattan"].items():
+        assert getattr(man, key) == value and getattr(plain, key) != value
+    sub = PoseEstimator("depth+submap").depth_odometry_cfg
+    assert sub.submap_keyframes == man.submap_keyframes and sub.manhattan_gain == 0
+    mine = PoseEstimator("depth+manhattan",
+                         depth_odometry=DepthOdometryConfig(manhattan_gain=0.5)).depth_odometry_cfg
+    assert mine.manhattan_gain == 0.5 and mine.min_height_span == man.min_height_span
