@@ -35,7 +35,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agents.collision_marks import collision_patch_cells, mark_collision_patch
-from agents.final_approach import approach_action
 from agents.global_map import global_grid, probs_to_channels, register
 from agents.local_policy import (MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, HeuristicLocalPolicy,
                                  LocalPolicy, PolicyContext, heading_error)
@@ -44,7 +43,6 @@ from agents.navigator_config import POSE_ESTIMATORS, NavigatorConfig, navigator_
 from agents.planner import Planner
 from agents.pose_estimation import PoseEstimator
 from pointnav_env import se2
-from pointnav_env.conventions import GridSpec
 from pointnav_env.measures import STOP
 
 
@@ -72,7 +70,6 @@ class NavigatorState:
     collision_steps: list[int] = field(default_factory=list)  # steps of recent collisions
     patches: list[tuple[int, np.ndarray]] = field(default_factory=list)  # (step, (K, 2) cells)
     escapes: int = 0
-    approach_steps: int = 0                  # actions taken by the final approach
     initial_turn: int = TURN_LEFT            # the direction of the initial turns
     trail_xy: np.ndarray | None = None       # (2,) the last position marked as visited
     move_starts: list[np.ndarray] = field(default_factory=list)  # (2,) where forward moves began
@@ -135,14 +132,7 @@ class Navigator:
                 st.initial_turn = (TURN_RIGHT if cfg.initial_turns_toward_goal
                                    and heading_error(pose, st.goal_xy) < 0 else TURN_LEFT)
             return st.initial_turn
-        distance = float(np.hypot(*(st.goal_xy - pose[:2])))
-        if st.approach_steps < cfg.approach.max_steps:
-            action = approach_action(pose, st.goal_xy, cfg.approach, self._blocked_window,
-                                     cfg.forward_step, cfg.turn_angle_deg, self.grid.resolution)
-            if action is not None and (action != STOP or distance < cfg.stop_distance):
-                st.approach_steps += action != STOP
-                return action
-        if distance < cfg.stop_distance:
+        if np.hypot(*(st.goal_xy - pose[:2])) < cfg.stop_distance:
             return STOP
         if self._needs_plan(pose):
             self._plan(pose)
@@ -151,13 +141,11 @@ class Navigator:
         st.steps_since_plan += 1
         return self.local_policy.act(pose, st.local_goal, self._policy_context())
 
-    def _blocked_window(self, xy: np.ndarray, half: int) -> tuple[np.ndarray, GridSpec]:
-        """The map's blocked cells around ``xy`` (:meth:`Planner.blocked_around`)."""
-        return self.planner.blocked_around(self.state, xy, half)
-
     def _policy_context(self) -> PolicyContext:
-        return PolicyContext(last_action=self.state.last_action,
-                             blocked_window=self._blocked_window)
+        state, planner = self.state, self.planner
+        return PolicyContext(last_action=state.last_action,
+                             blocked_window=lambda xy, half: planner.blocked_around(state, xy,
+                                                                                    half))
 
     # --- map ----------------------------------------------------------------------------
     def _estimate_pose(self, sensed: np.ndarray, local: np.ndarray,

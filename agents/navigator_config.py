@@ -8,7 +8,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from agents.depth_odometry import DepthOdometryConfig
-from agents.final_approach import ApproachConfig
 from agents.global_map import GlobalMapConfig
 from agents.planner import PlanConfig
 from agents.pose_correction import PoseCorrectionConfig
@@ -51,9 +50,6 @@ class NavigatorConfig:
     agent_radius: float = 0.1                # m, the collision patch's offset ahead
     map: GlobalMapConfig = field(default_factory=GlobalMapConfig)
     plan: PlanConfig = field(default_factory=PlanConfig)
-    # the last half metre (agents.final_approach): off by default (radius 0); approach.radius
-    # 0.5 turns and steps to STOP as close to the goal estimate as the actions allow
-    approach: ApproachConfig = field(default_factory=ApproachConfig)
     # the pose the navigator believes, for the noisy setting: "none" (the pose sensor's
     # odometry), "scan" (each local map matched against the global map,
     # agents.pose_correction) or "depth" (depth odometry fused with the odometry,

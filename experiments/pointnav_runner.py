@@ -186,7 +186,7 @@ def run_episode(env, agent, episode: PointNavEpisode, max_steps: int,
         rec["agent_pose_error"] = pose_error
     state = getattr(agent, "state", None)
     for key in ("escapes", "plan_failures", "plans", "mapper_changed_plans", "mapper_cells",
-                "collision_cells", "approach_steps"):  # the navigator's own counts
+                "collision_cells"):  # the navigator's own counts
         if hasattr(state, key):
             rec[key] = int(getattr(state, key))
     rec.update(steps=steps, stopped=bool(done),
