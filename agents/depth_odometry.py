@@ -215,8 +215,12 @@ class DepthOdometry:
         self.rejected, self.manhattan = 0, None
         self._submap, self._submap_key = [], None
 
-    def _keyframe(self, pose: np.ndarray, sensed: np.ndarray, scan: np.ndarray) -> None:
-        normals = scan_normals(scan, self.config.normal_neighbours)
+    def _keyframe(self, pose: np.ndarray, sensed: np.ndarray, scan: np.ndarray,
+                  normals: np.ndarray | None = None) -> None:
+        """Make ``scan`` the keyframe at ``pose`` (``normals``: its normals, if this step
+        already computed them)."""
+        if normals is None:
+            normals = scan_normals(scan, self.config.normal_neighbours)
         submap = self.config.submap_keyframes > 0   # then only the submap's tree is queried
         self._key = _Keyframe(pose.copy(), sensed.copy(), scan, normals,
                               cKDTree(scan) if len(scan) and not submap else None)
@@ -241,8 +245,8 @@ class DepthOdometry:
         scan = planar_scan(depth, self.config)
         if self.pose is None or self._key is None:
             self.pose, self._last_sensed = sensed.copy(), sensed.copy()
-            self._manhattan(scan)
-            self._keyframe(self.pose, sensed, scan)
+            _, normals = self._manhattan(scan)
+            self._keyframe(self.pose, sensed, scan, normals)
             return self.pose
         key = self._key
         predicted = se2.compose(self.pose, se2.relative(self._last_sensed, sensed))
@@ -261,45 +265,51 @@ class DepthOdometry:
             self.rejected += 1
             pose, inc = predicted, se2.relative(key.pose, predicted)
         self.pose, self._last_sensed = pose, sensed.copy()
-        if self._manhattan(scan):
+        turned, normals = self._manhattan(scan)
+        if turned:
             # the keyframe moves with the estimate (the correction is rigid about the agent),
             # so that the increment since it, and the odometry prior, stay as matched
             key.pose = se2.compose(self.pose, se2.relative(pose, key.pose))
         if (math.hypot(inc[0], inc[1]) > c.keyframe_distance
                 or abs(inc[2]) > math.radians(c.keyframe_angle_deg)
                 or self.last_pairs < c.min_pairs):
-            self._keyframe(self.pose, sensed, scan)
+            self._keyframe(self.pose, sensed, scan, normals)
         return self.pose
 
-    def _manhattan(self, scan: np.ndarray) -> bool:
+    def _manhattan(self, scan: np.ndarray) -> tuple[bool, np.ndarray | None]:
         """Step 6 on this step's scan: fix the episode's wall directions (the first scan with
-        enough structure) or pull the heading toward them; whether the heading changed."""
+        enough structure) or pull the heading toward them. Returns whether the heading
+        changed, and the scan's normals when they were computed (else ``None``)."""
         c = self.config
         if c.manhattan_gain <= 0 or len(scan) < c.manhattan_min_inliers:
-            return False
+            return False, None
         normals = scan_normals(scan, c.normal_neighbours)
         if self.manhattan is None:
             self.manhattan = manhattan_reference(normals, float(self.pose[2]),
                                                  c.manhattan_window_deg, c.manhattan_min_inliers,
                                                  c.manhattan_min_fraction)
-            return False
+            return False, normals
         offset = manhattan_offset(normals, float(self.pose[2]), self.manhattan,
                                   c.manhattan_window_deg, c.manhattan_min_inliers,
                                   c.manhattan_min_fraction)
         if offset is None:
-            return False
+            return False, normals
         self.pose = self.pose.copy()
         self.pose[2] = float(wrap_angle(self.pose[2] - c.manhattan_gain * offset))
-        return True
+        return True, normals
+
+    def _step_std(self) -> np.ndarray:
+        """(3,) one step's odometry noise std (forward m, lateral m, heading rad) at the
+        assumed noise level."""
+        c = self.config
+        return np.array([c.prior_std[0], c.prior_std[1], math.radians(c.prior_std[2])]) * \
+            max(self.noise_multiplier, 1e-3)
 
     def correction_sigma(self, predicted: np.ndarray, pose: np.ndarray) -> float:
         """How far ``pose`` is from the odometry's ``predicted`` pose, in standard deviations
         of one step's odometry noise (Mahalanobis distance in the predicted frame)."""
-        c = self.config
         d = se2.relative(predicted, pose)
-        std = np.array([c.prior_std[0], c.prior_std[1], math.radians(c.prior_std[2])]) * \
-            max(self.noise_multiplier, 1e-3)
-        return float(np.sqrt(np.sum((d / std) ** 2)))
+        return float(np.sqrt(np.sum((d / self._step_std()) ** 2)))
 
     def match(self, key: _Keyframe, scan: np.ndarray, prior: np.ndarray,
               guess: np.ndarray | None = None, steps: float | None = None
@@ -315,8 +325,7 @@ class DepthOdometry:
         if steps is None:
             steps = max(1.0, math.hypot(prior[0], prior[1]) / 0.25 + abs(prior[2])
                         / math.radians(10.0))
-        std = np.array([c.prior_std[0], c.prior_std[1], math.radians(c.prior_std[2])]) * \
-            max(self.noise_multiplier, 1e-3) * math.sqrt(steps)
+        std = self._step_std() * math.sqrt(steps)
         w_prior = np.diag(1.0 / std ** 2)
         if key.tree is None or len(scan) == 0:
             return xi, 0
