@@ -30,6 +30,7 @@ from indolayout.checkpoints import load_checkpoint
 from indolayout.data.dataset import IndoSceneDataset, dataset_hash
 from indolayout.evaluate import evaluate_model
 from indolayout.models import MODELS as MODEL_SPECS
+from indolayout.precision import resolve_precision
 from indolayout.weights import shipped_path
 from pointnav_env.provenance import write_json
 
@@ -65,7 +66,9 @@ def cached_eval(ckpt: Path, split: str, a: argparse.Namespace) -> dict[str, Any]
     again) and the sample count."""
     sha = hashlib.sha256(ckpt.read_bytes()).hexdigest()[:16]
     data_sha = dataset_hash(IndoSceneDataset(a.data, split))
-    key = f"{sha}_{split.replace('/', '-')}_{data_sha}_{a.max_samples or 'all'}"
+    precision = resolve_precision(a.precision)
+    key = f"{sha}_{split.replace('/', '-')}_{data_sha}_{a.max_samples or 'all'}" + (
+        "" if precision == "bf16" else f"_{precision}")  # bf16: the committed caches' key
     cache = Path(a.out) / "cache" / f"{key}.json"
     if cache.exists():
         res = json.loads(cache.read_text())
@@ -74,9 +77,10 @@ def cached_eval(ckpt: Path, split: str, a: argparse.Namespace) -> dict[str, Any]
     model, blob = load_checkpoint(ckpt)
     ds = IndoSceneDataset(a.data, split, image_size=model.config.input_size)
     res = evaluate_model(blob["class"], model, ds, max_samples=a.max_samples,
-                         batch_size=a.batch_size, progress=True,
+                         batch_size=a.batch_size, progress=True, bf16=precision == "bf16",
                          desc=f"{blob['class']} {split}")
     res.update({"checkpoint": str(ckpt), "sha256_16": sha, "dataset_hash": data_sha,
+                "precision": precision,
                 "model": blob["class"],
                 "split": split, "train_steps": blob["meta"].get("state", {}).get("step")})
     write_json(cache, res)
@@ -85,7 +89,7 @@ def cached_eval(ckpt: Path, split: str, a: argparse.Namespace) -> dict[str, Any]
 
 def _config(a: argparse.Namespace, **kw: Any) -> dict[str, Any]:
     return {"data": a.data, "max_samples": a.max_samples, "runs": a.runs,
-            "checkpoint": a.checkpoint, **kw}
+            "checkpoint": a.checkpoint, "precision": a.precision, **kw}
 
 
 def training_summary(ckpt: Path) -> dict[str, Any]:
@@ -234,6 +238,9 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--splits", default=",".join(VAL_SPLITS))
     p.add_argument("--max-samples", type=int, default=None, help="cap per split (spread evenly)")
     p.add_argument("--batch-size", type=int, default=32)
+    p.add_argument("--precision", default="bf16", choices=["bf16", "fp32", "auto"],
+                   help="evaluation autocast: bf16 (every committed table), fp32, or auto (bf16 "
+                        "only on a CPU with native bf16; emulated bf16 is many times slower)")
     p.add_argument("--sizes", default="128,512", help="timing input sizes")
     p.add_argument("--repeats", type=int, default=30, help="timing rounds")
     p.add_argument("--num", type=int, default=6, help="qualitative samples")

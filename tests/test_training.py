@@ -172,8 +172,9 @@ def test_table_commands_smoke(runs, toy_layout_root, tmp_path):
             continue
         train(_cfg(toy_layout_root, max_steps=1, **over), runs / run, progress=False)
     out = tmp_path / "tables"
+    # fp32: emulated bf16 made this test run for more than 35 min on an AMD EPYC (no avx512)
     args = ["--data", str(toy_layout_root), "--runs", str(runs), "--out", str(out),
-            "--sizes", "128", "--repeats", "2", "--num", "2"]
+            "--precision", "fp32", "--sizes", "128", "--repeats", "2", "--num", "2"]
     for table in ("comparison", "ablation", "amodal", "timing", "qualitative"):
         assert layout_tables.main(["--table", table, *args]) == 0, table
     for name in ("comparison", "ablation", "amodal", "timing"):
@@ -181,6 +182,7 @@ def test_table_commands_smoke(runs, toy_layout_root, tmp_path):
             assert (out / f"{name}.{ext}").exists(), (name, ext)
     comp = json.loads((out / "comparison.json").read_text())
     assert len(comp["rows"]) == 4 * 5 and comp["config"]["splits"][0] == "main/val"
+    assert comp["config"]["precision"] == "fp32"
     # each row is the checkpoint's own score on that split, recomputed here from the file
     from indolayout.data.dataset import IndoSceneDataset
     from indolayout.evaluate import evaluate_model
@@ -189,7 +191,8 @@ def test_table_commands_smoke(runs, toy_layout_root, tmp_path):
     row = next(r for r in comp["rows"] if r["key"] == "ans" and r["split"] == "nav/val")
     ans, _ = load_checkpoint(comp["config"]["checkpoints"]["ans"], expect="ans")
     again = evaluate_model("ans", ans, IndoSceneDataset(toy_layout_root, "nav/val"),
-                           target=target_key("ans"), max_samples=comp["config"]["max_samples"])
+                           target=target_key("ans"), max_samples=comp["config"]["max_samples"],
+                           bf16=False)
     assert row["iou_mean"] == pytest.approx(again["metrics"]["iou_mean"], abs=2e-3)
     timing = json.loads((out / "timing.json").read_text())["rows"]
     assert {r["model"] for r in timing} == {"indolayout", "ans", "occant", "occant_rgbd"}
