@@ -66,9 +66,8 @@ def cached_eval(ckpt: Path, split: str, a: argparse.Namespace) -> dict[str, Any]
     again) and the sample count."""
     sha = hashlib.sha256(ckpt.read_bytes()).hexdigest()[:16]
     data_sha = dataset_hash(IndoSceneDataset(a.data, split))
-    precision = resolve_precision(a.precision)
     key = f"{sha}_{split.replace('/', '-')}_{data_sha}_{a.max_samples or 'all'}" + (
-        "" if precision == "bf16" else f"_{precision}")  # bf16: the committed caches' key
+        "" if a.precision == "bf16" else f"_{a.precision}")  # bf16: the committed caches' key
     cache = Path(a.out) / "cache" / f"{key}.json"
     if cache.exists():
         res = json.loads(cache.read_text())
@@ -77,10 +76,10 @@ def cached_eval(ckpt: Path, split: str, a: argparse.Namespace) -> dict[str, Any]
     model, blob = load_checkpoint(ckpt)
     ds = IndoSceneDataset(a.data, split, image_size=model.config.input_size)
     res = evaluate_model(blob["class"], model, ds, max_samples=a.max_samples,
-                         batch_size=a.batch_size, progress=True, bf16=precision == "bf16",
+                         batch_size=a.batch_size, progress=True, bf16=a.precision == "bf16",
                          desc=f"{blob['class']} {split}")
     res.update({"checkpoint": str(ckpt), "sha256_16": sha, "dataset_hash": data_sha,
-                "precision": precision,
+                "precision": a.precision,
                 "model": blob["class"],
                 "split": split, "train_steps": blob["meta"].get("state", {}).get("step")})
     write_json(cache, res)
@@ -248,6 +247,7 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     a.models = a.models.split(",") if a.models else available_models(a)
     a.splits = a.splits.split(",")
     a.sizes = [int(s) for s in a.sizes.split(",")]
+    a.precision = resolve_precision(a.precision)  # "auto" -> what this machine runs
     return a
 
 
