@@ -41,6 +41,15 @@ odometry, ``python -m experiments.bench_pose``):
    heading each step. The submap's matches are relative, so they keep a heading error once
    made; this is an absolute reference, so heading drift stays bounded where walls are seen.
    Scans without a clear pair of directions (few inliers) leave the heading alone.
+   ``manhattan_reference_scans`` > 1 fixes the directions as the mean (modulo 90 deg) of
+   the first that many structured scans' instead of the first one's.
+7. **Levelled submap** (``manhattan_level_keyframes``). A heading error made while the walls
+   were not seen (a blank view, a turn among furniture) is stored in the keyframes placed
+   then, and every later match against the submap holds the estimate to it, against the
+   Manhattan step (measured on a replayed ``train`` episode: a 1.2 deg error kept for 100
+   steps). Levelled, each keyframe's scan enters the submap rotated about the keyframe by
+   its own Manhattan offset, so the submap is aligned with the walls wherever they were
+   measured, and a match corrects the heading toward them instead of holding it away.
 
 Frames: poses (x, y, yaw) in the episode's start frame, as the ``pose`` sensor gives them;
 increments via :mod:`pointnav_env.se2`.
@@ -91,6 +100,13 @@ class DepthOdometryConfig:
     manhattan_window_deg: float = 5.0  # residuals (mod 90 deg) counted as inliers
     manhattan_min_inliers: int = 40    # fewer inlier normals: no measurement this step
     manhattan_min_fraction: float = 0.3  # or fewer than this share of the scan's normals
+    # the wall directions are the circular mean (mod 90 deg) of the first this many
+    # structured scans' directions, at their estimated headings (1: the first scan alone)
+    manhattan_reference_scans: int = 1
+    # level the submap: each keyframe's scan is placed at its estimated heading less its own
+    # Manhattan offset (when measured), so that the submap carries no heading error that
+    # the match would hold the estimate to (step 7)
+    manhattan_level_keyframes: bool = False
     hfov_deg: float = HFOV_DEG
     camera_height: float = CAMERA_HEIGHT
 
@@ -101,6 +117,9 @@ class DepthOdometryConfig:
                              "must be positive")
         if self.submap_keyframes < 0:
             raise ValueError(f"submap_keyframes must be >= 0, got {self.submap_keyframes}")
+        if self.manhattan_reference_scans < 1:
+            raise ValueError("manhattan_reference_scans must be >= 1, got "
+                             f"{self.manhattan_reference_scans}")
 
 
 def planar_scan(depth: np.ndarray, config: DepthOdometryConfig | None = None) -> np.ndarray:
@@ -173,6 +192,13 @@ def manhattan_reference(normals: np.ndarray, heading: float, window_deg: float,
     return None if offset is None else peak + offset
 
 
+def circular_mean_quarter(angles: list[float] | np.ndarray) -> float:
+    """The mean (rad, in [0, 90) deg) of directions defined modulo 90 deg: the angle of the
+    mean of their unit vectors at four times the angle, divided by four."""
+    a = 4.0 * np.asarray(angles, np.float64)
+    return float(math.atan2(np.sin(a).mean(), np.cos(a).mean()) / 4.0) % (math.pi / 2)
+
+
 def scan_normals(points: np.ndarray, k: int) -> np.ndarray:
     """(N, 2) unit normals of a 2-D scan: the least-variance direction of each point's ``k``
     nearest neighbours (itself included)."""
@@ -209,11 +235,12 @@ class DepthOdometry:
     _last_sensed: np.ndarray | None = None
     _submap: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
     _submap_key: _Keyframe | None = None
+    _references: list[float] = field(default_factory=list)  # first scans' wall directions
 
     def reset(self) -> None:
         self.pose, self._key, self.last_pairs, self._last_sensed = None, None, 0, None
         self.rejected, self.manhattan = 0, None
-        self._submap, self._submap_key = [], None
+        self._submap, self._submap_key, self._references = [], None, []
 
     def _keyframe(self, pose: np.ndarray, sensed: np.ndarray, scan: np.ndarray,
                   normals: np.ndarray | None = None) -> None:
@@ -226,7 +253,9 @@ class DepthOdometry:
                               cKDTree(scan) if len(scan) and not submap else None)
         if submap:
             # the scan and its normals in the start frame, at the keyframe's estimated pose
-            cos, sin = math.cos(pose[2]), math.sin(pose[2])
+            # (less its own Manhattan offset when levelling, step 7)
+            yaw = float(pose[2]) - (self._level_offset(normals, float(pose[2])) or 0.0)
+            cos, sin = math.cos(yaw), math.sin(yaw)
             rot = np.array([[cos, sin], [-sin, cos]])       # row vectors: p @ rot = R p
             if len(scan):
                 self._submap.append((scan @ rot + pose[:2], normals @ rot))
@@ -285,9 +314,13 @@ class DepthOdometry:
             return False, None
         normals = scan_normals(scan, c.normal_neighbours)
         if self.manhattan is None:
-            self.manhattan = manhattan_reference(normals, float(self.pose[2]),
-                                                 c.manhattan_window_deg, c.manhattan_min_inliers,
-                                                 c.manhattan_min_fraction)
+            ref = manhattan_reference(normals, float(self.pose[2]), c.manhattan_window_deg,
+                                      c.manhattan_min_inliers, c.manhattan_min_fraction)
+            if ref is not None:
+                self._references.append(ref)
+                if len(self._references) >= c.manhattan_reference_scans:
+                    refs = self._references   # one scan: its direction as measured
+                    self.manhattan = refs[0] if len(refs) == 1 else circular_mean_quarter(refs)
             return False, normals
         offset = manhattan_offset(normals, float(self.pose[2]), self.manhattan,
                                   c.manhattan_window_deg, c.manhattan_min_inliers,
@@ -297,6 +330,17 @@ class DepthOdometry:
         self.pose = self.pose.copy()
         self.pose[2] = float(wrap_angle(self.pose[2] - c.manhattan_gain * offset))
         return True, normals
+
+    def _level_offset(self, normals: np.ndarray, heading: float) -> float | None:
+        """Step 7: the Manhattan offset (rad) of a keyframe's scan (normals (N, 2), agent
+        frame) at the estimated ``heading`` (rad), when levelling is on and it is measured;
+        else ``None``."""
+        c = self.config
+        if not c.manhattan_level_keyframes or self.manhattan is None:
+            return None
+        return manhattan_offset(normals, heading, self.manhattan,
+                                c.manhattan_window_deg, c.manhattan_min_inliers,
+                                c.manhattan_min_fraction)
 
     def _step_std(self) -> np.ndarray:
         """(3,) one step's odometry noise std (forward m, lateral m, heading rad) at the

@@ -247,3 +247,65 @@ def test_the_height_span_filter_keeps_walls_and_drops_horizontal_tops():
     assert (everything[:, 0] < 2.9).sum() > 100                    # the top's cells
     assert len(walls) > 50
     np.testing.assert_allclose(walls[:, 0], 3.0, atol=1e-5)        # only the wall is left
+
+
+def test_circular_mean_quarter_averages_directions_modulo_90_degrees():
+    from agents.depth_odometry import circular_mean_quarter
+
+    deg = math.radians
+    # 89.5 and 0.5 deg are 1 deg apart modulo 90: their mean is 0, not 45
+    assert abs(math.remainder(circular_mean_quarter([deg(89.5), deg(0.5)]), math.pi / 2)) < 1e-9
+    assert circular_mean_quarter([deg(10.0), deg(12.0), deg(102.0)]) == \
+        pytest.approx(deg(34.0 / 3.0), abs=1e-3)
+
+
+def test_the_wall_directions_are_the_mean_of_the_first_scans():
+    """With ``manhattan_reference_scans=3`` the directions are unset until the third
+    structured scan, then the mean of the three scans' own directions (each measured at its
+    estimated heading: here 1, -2 and 4 deg off, so the directions are 1, -2 and 4 deg off
+    the axes, and their mean 1 deg)."""
+    from agents.depth_odometry import manhattan_reference
+
+    truth = np.array([0.4, -0.2, 0.3])
+    scan = _seen_from(_room(), truth)
+    normals = scan_normals(scan, 6)
+    cfg = DepthOdometryConfig(manhattan_gain=0.1, manhattan_reference_scans=3,
+                              manhattan_min_inliers=150)
+    vo = DepthOdometry(cfg)
+    refs = []
+    for k, err in enumerate((1.0, -2.0, 4.0)):
+        vo.pose = truth + np.array([0.0, 0.0, math.radians(err)])
+        refs.append(manhattan_reference(normals, float(vo.pose[2]), 5.0, 150, 0.3))
+        turned, _ = vo._manhattan(scan)
+        assert not turned                          # no correction while the reference forms
+        assert (vo.manhattan is None) == (k < 2)
+    expected = math.remainder(float(np.mean(refs)), math.pi / 2)
+    assert math.remainder(vo.manhattan - expected, math.pi / 2) == pytest.approx(0.0, abs=1e-6)
+    assert math.degrees(math.remainder(vo.manhattan, math.pi / 2)) == pytest.approx(1.0,
+                                                                                   abs=0.1)
+
+
+@pytest.mark.parametrize("level", [False, True])
+def test_a_levelled_keyframe_enters_the_submap_along_the_walls(level: bool):
+    """A keyframe taken with a heading estimate 1.5 deg too large: unlevelled, its scan is
+    placed in the submap rotated by that error; levelled, it is rotated back by its own
+    Manhattan offset, so the walls lie where they are (to the noise of the normals)."""
+    truth = np.array([0.4, -0.2, 0.0])                 # the room's walls along the axes
+    scan = _seen_from(_room(), truth)
+    cfg = DepthOdometryConfig(submap_keyframes=60, manhattan_gain=0.1,
+                              manhattan_level_keyframes=level, manhattan_min_inliers=150)
+    vo = DepthOdometry(cfg)
+    vo.manhattan = 0.0
+    wrong = truth + np.array([0.0, 0.0, math.radians(1.5)])
+    vo.pose = wrong.copy()
+    vo._keyframe(wrong, wrong, scan)
+    placed, _ = vo._submap[-1]
+    # the front wall (x = 2 in the room's frame) in the start frame: its points' spread in x
+    # shows its rotation (3 m long: 1.5 deg turns it by 7.9 cm end to end)
+    front = np.abs(_room()[:, 0] - 2.0) < 1e-9
+    spread = np.ptp(placed[front, 0])
+    if level:
+        assert spread < 0.005
+        np.testing.assert_allclose(placed, _room(), atol=0.005)
+    else:
+        assert spread == pytest.approx(3.0 * math.sin(math.radians(1.5)), abs=0.002)
