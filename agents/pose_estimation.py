@@ -29,6 +29,11 @@ Sources (the increment predicts, a match corrects):
   (step 5: a wrong match, measured, not a drift). An absolute heading reference for
   buildings whose walls run along two perpendicular directions (every generated house; most
   real ones); scans without such structure leave the heading to the submap.
+* ``depth+manhattan6m``: ``depth+manhattan`` with a 6 m scan range instead of 4 m
+  (:data:`FAR_RANGE`): a scan holds about one point per image column that sees a vertical
+  surface within range, about 100 a frame at 4 m, and the columns that see a wall farther
+  away gave none (chosen on ``train`` PointNav, 390 paired episodes:
+  results/pointnav/noise_v7/).
 * ``learned``: the odometry increments, each corrected by a small CNN from the two frames'
   depth scans (:mod:`agents.learned_pose`, as ANS / OccAnt's pose estimators; shipped
   weights ``agents/weights/pose_net.pt``).
@@ -48,11 +53,12 @@ from agents.global_map import GlobalMapConfig, global_grid, probs_to_channels, r
 from agents.pose_correction import PoseCorrectionConfig, compose_increment, match_pose
 
 POSE_ESTIMATORS = ("none", "scan", "depth", "depth+scan", "depth+depthmap", "depth+submap",
-                   "depth+manhattan", "learned")
+                   "depth+manhattan", "depth+manhattan6m", "learned")
 SUBMAP_KEYFRAMES = 60  # chosen on train walks: results/pose/train_submap_selection/
 MIN_HEIGHT_SPAN = 0.1  # m; chosen on train PointNav: results/pointnav/noise_v5/train/
 MANHATTAN_GAIN = 0.1   # chosen on train PointNav: results/pointnav/noise_v5/train/
 GATE_SIGMA = 6.0       # chosen on train PointNav: results/pointnav/noise_v5/train/
+FAR_RANGE = 6.0        # m; chosen on train PointNav: results/pointnav/noise_v7/train*/
 # the depth odometry's rules (agents.depth_odometry.DepthOdometryConfig) of each estimator
 ESTIMATOR_RULES: dict[str, dict[str, float]] = {
     "depth+submap": {"submap_keyframes": SUBMAP_KEYFRAMES},
@@ -60,6 +66,8 @@ ESTIMATOR_RULES: dict[str, dict[str, float]] = {
                         "min_height_span": MIN_HEIGHT_SPAN, "manhattan_gain": MANHATTAN_GAIN,
                         "gate_sigma": GATE_SIGMA},
 }
+ESTIMATOR_RULES["depth+manhattan6m"] = {**ESTIMATOR_RULES["depth+manhattan"],
+                                        "max_range": FAR_RANGE}
 
 
 def needs_depth(source: str) -> bool:
@@ -150,7 +158,8 @@ class PoseEstimator:
                              "add 'depth' to the env's sensors")
         reading = (np.array(self.odometry.update(observation["depth"], sensed), np.float64)
                    if self.odometry is not None else sensed)
-        if self.source in ("none", "depth", "depth+submap", "depth+manhattan", "learned"):
+        if self.source in ("none", "depth", "depth+submap", "depth+manhattan",
+                           "depth+manhattan6m", "learned"):
             pose = reading
         else:
             matched = (self._depth_mapper.predict(observation) if self._depth_mapper is not None

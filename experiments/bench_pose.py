@@ -40,7 +40,7 @@ from pointnav_env import se2
 from pointnav_env.provenance import provenance, write_json
 
 ESTIMATORS = ("odometry", "scan", "depth", "depth+scan", "depth+depthmap", "depth+submap",
-              "depth+manhattan", "learned")
+              "depth+manhattan", "depth+manhattan6m", "learned")
 
 
 @dataclass
@@ -70,7 +70,7 @@ class PoseBenchConfig:
             source, _, keys = rest.partition(":")
             if not name or source not in ESTIMATORS or source in ("odometry", "learned"):
                 raise ValueError(f"variant {spec!r}: write NAME=ESTIMATOR:KEY=VALUE,... with "
-                                 f"a depth estimator ({', '.join(ESTIMATORS[2:7])})")
+                                 f"a depth estimator ({', '.join(ESTIMATORS[2:8])})")
             pairs = dict(kv.split("=", 1) for kv in keys.split(",") if kv)
             base = dict(submap_keyframes=self.submap_keyframes) if self.submap_keyframes else {}
             cfg = navigator_config({f"depth_odometry.{k}": v

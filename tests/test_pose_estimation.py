@@ -3,6 +3,8 @@ from the depth camera alone, whatever the mapper predicts."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -84,3 +86,6 @@ def test_each_depth_estimator_brings_its_rules_and_keeps_the_callers():
     mine = PoseEstimator("depth+manhattan",
                          depth_odometry=DepthOdometryConfig(manhattan_gain=0.5)).depth_odometry_cfg
     assert mine.manhattan_gain == 0.5 and mine.min_height_span == man.min_height_span
+    far = PoseEstimator("depth+manhattan6m").depth_odometry_cfg
+    assert far.max_range == 6.0 and man.max_range == plain.max_range == 4.0
+    assert replace(far, max_range=4.0) == man
