@@ -54,6 +54,8 @@ from agents.pose_correction import PoseCorrectionConfig, compose_increment, matc
 
 POSE_ESTIMATORS = ("none", "scan", "depth", "depth+scan", "depth+depthmap", "depth+submap",
                    "depth+manhattan", "depth+manhattan6m", "learned")
+# the sources that correct their reading by matching a local map against a global one
+MAP_MATCHING = ("scan", "depth+scan", "depth+depthmap")
 SUBMAP_KEYFRAMES = 60  # chosen on train walks: results/pose/train_submap_selection/
 MIN_HEIGHT_SPAN = 0.1  # m; chosen on train PointNav: results/pointnav/noise_v5/train/
 MANHATTAN_GAIN = 0.1   # chosen on train PointNav: results/pointnav/noise_v5/train/
@@ -158,8 +160,7 @@ class PoseEstimator:
                              "add 'depth' to the env's sensors")
         reading = (np.array(self.odometry.update(observation["depth"], sensed), np.float64)
                    if self.odometry is not None else sensed)
-        if self.source in ("none", "depth", "depth+submap", "depth+manhattan",
-                           "depth+manhattan6m", "learned"):
+        if self.source not in MAP_MATCHING:
             pose = reading
         else:
             matched = (self._depth_mapper.predict(observation) if self._depth_mapper is not None

@@ -35,12 +35,12 @@ import numpy as np
 
 from agents.depth_odometry import DepthOdometryConfig
 from agents.mappers import one_hot
-from agents.pose_estimation import PoseEstimator
+from agents.pose_estimation import POSE_ESTIMATORS, PoseEstimator
 from pointnav_env import se2
 from pointnav_env.provenance import provenance, write_json
 
-ESTIMATORS = ("odometry", "scan", "depth", "depth+scan", "depth+depthmap", "depth+submap",
-              "depth+manhattan", "depth+manhattan6m", "learned")
+# the navigator's pose sources, with the raw sensor ("none") named "odometry"
+ESTIMATORS = ("odometry",) + tuple(s for s in POSE_ESTIMATORS if s != "none")
 
 
 @dataclass
@@ -70,7 +70,7 @@ class PoseBenchConfig:
             source, _, keys = rest.partition(":")
             if not name or source not in ESTIMATORS or source in ("odometry", "learned"):
                 raise ValueError(f"variant {spec!r}: write NAME=ESTIMATOR:KEY=VALUE,... with "
-                                 f"a depth estimator ({', '.join(ESTIMATORS[2:8])})")
+                                 f"a depth estimator ({', '.join(e for e in ESTIMATORS if e.startswith('depth'))})")
             pairs = dict(kv.split("=", 1) for kv in keys.split(",") if kv)
             base = dict(submap_keyframes=self.submap_keyframes) if self.submap_keyframes else {}
             cfg = navigator_config({f"depth_odometry.{k}": v
