@@ -15,9 +15,10 @@ from pointnav_env.conventions import (AGENT_HEIGHT, AGENT_RADIUS, CAMERA_HEIGHT,
                                       HFOV_DEG, SUCCESS_DISTANCE, TURN_ANGLE_DEG, wrap_angle)
 from pointnav_env.actions import ACTION_NAMES, Action
 from pointnav_env.episode_source import EpisodeGenerator, EpisodeList
-from pointnav_env.episodes import EpisodeRules, PointNavEpisode, load_episodes
+from pointnav_env.episodes import EpisodeRules, PointNavEpisode
+from pointnav_env.habitat_dataset import ALL_SCENES, check_scene_files, load_dataset
 from pointnav_env.measures import STOP, Measure, default_measures
-from pointnav_env.scene_sets import split_scene_ids
+from pointnav_env.scene_sets import HABITAT_FILES, SceneFileOptions, split_scene_ids
 from pointnav_env.noise import NoiseConfig, Odometry, actuation_delta
 from pointnav_env.sensors import make_sensors
 from pointnav_env.simulator import MoveResult, SimConfig, Simulator
@@ -61,10 +62,18 @@ class IndoPointNavEnv(gym.Env):
     steps by the registered TimeLimit wrapper.
 
     ## Arguments
-    split: "train" | "val" | "test" (disjoint procedural houses); num_scenes: houses in the
-    split (default 200 / 20 / 20); scenes: explicit scene ids or file paths instead of a
-    split; episodes: an episode file (Habitat PointNav-v1 json.gz) or a list of
-    PointNavEpisode; image_size: int or (height, width) (default 128); hfov_deg; sensors;
+    split: "train" | "val" | "test" (disjoint procedural houses; also fills a ``{split}``
+    template in ``episodes``); num_scenes: houses in the split (default 200 / 20 / 20);
+    scenes: explicit scene ids or file paths instead of a split; episodes: an episode file
+    or a Habitat dataset path (Habitat's ``DATA_PATH``: a PointNav-v1 json.gz, a split file
+    with ``content/<scene>.json.gz`` beside it, or a ``{split}`` template; see
+    :mod:`pointnav_env.habitat_dataset`), or a list of PointNavEpisode; scenes_dir: the
+    folder scene ids resolve against (Habitat's ``SCENES_DIR``); content_scenes: scene
+    names to keep (Habitat's ``CONTENT_SCENES``, default all); scene_frame: "habitat"
+    (scene files read in their own frame, Y up, repaired: Habitat datasets) or "world"
+    (up axis guessed, floor shifted to z = 0); default: what the episode file says, else
+    "world"; scene_up: a scene file's up axis for the "habitat" frame (default "y");
+    image_size: int or (height, width) (default 128); hfov_deg; sensors;
     agent_radius, agent_height, camera_height, forward_step, turn_angle_deg,
     success_distance; allow_sliding; actuation_noise, odometry_noise (multipliers of the
     LoCoBot actuation model and of the odometry noise in ``pose``, 0 = off; see
@@ -89,23 +98,32 @@ class IndoPointNavEnv(gym.Env):
                  episodes_per_scene: int = 10, balanced: bool = False,
                  episode_rules: EpisodeRules | None = None, catalog: str = "auto",
                  shuffle_episodes: bool = False, render_mode: str | None = None,
-                 actuation_noise: float = 0.0, odometry_noise: float = 0.0) -> None:
+                 actuation_noise: float = 0.0, odometry_noise: float = 0.0,
+                 scenes_dir: str | Path | None = None,
+                 content_scenes: Sequence[str] = (ALL_SCENES,),
+                 scene_frame: str | None = None, scene_up: str = "y") -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"unknown render_mode {render_mode!r}; valid: "
                              f"{self.metadata['render_modes']} or None")
         h, w = (image_size, image_size) if isinstance(image_size, int) else image_size
         self.render_mode = render_mode
+        self._source, file_frame = self._make_source(
+            split, num_scenes, scenes, episodes, episodes_per_scene, balanced,
+            episode_rules or EpisodeRules(), shuffle_episodes, scenes_dir, content_scenes)
+        frame = scene_frame or file_frame
+        if frame not in ("habitat", "world"):
+            raise ValueError(f"unknown scene_frame {frame!r}; valid: habitat, world")
+        files = (SceneFileOptions(up=scene_up, keep_frame=True, repair=HABITAT_FILES.repair)
+                 if frame == "habitat" else SceneFileOptions())
         self.config = SimConfig(width=int(w), height=int(h), hfov_deg=hfov_deg,
                                 agent_radius=agent_radius, agent_height=agent_height,
                                 camera_height=camera_height, forward_step=forward_step,
-                                turn_angle_deg=turn_angle_deg, allow_sliding=allow_sliding)
+                                turn_angle_deg=turn_angle_deg, allow_sliding=allow_sliding,
+                                scene_files=files)
         self.success_distance = float(success_distance)
         self.noise = NoiseConfig(actuation=float(actuation_noise), odometry=float(odometry_noise))
         self._odometry = Odometry(self.noise.odometry) if self.noise.odometry > 0 else None
         self._sim = Simulator(self.config, catalog)
-        self._source = self._make_source(split, num_scenes, scenes, episodes, episodes_per_scene,
-                                         balanced, episode_rules or EpisodeRules(),
-                                         shuffle_episodes)
         self._sensors = make_sensors(sensors)
         self.observation_space = spaces.Dict({s.uuid: s.space(self._sim) for s in self._sensors})
         self.action_space = spaces.Discrete(4)
@@ -117,16 +135,22 @@ class IndoPointNavEnv(gym.Env):
         self._render_base: tuple[str, np.ndarray] | None = None
 
     @staticmethod
-    def _make_source(split, num_scenes, scenes, episodes, per_scene, balanced, rules, shuffle):
+    def _make_source(split, num_scenes, scenes, episodes, per_scene, balanced, rules, shuffle,
+                     scenes_dir, content_scenes):
+        """The episode source and the scene frame its file declares ("world" if none)."""
+        if isinstance(episodes, (str, Path)):
+            data = load_dataset(episodes, scenes_dir, split, content_scenes)
+            return EpisodeList(data.episodes, shuffle=shuffle), data.scene_frame
         if episodes is not None:
-            eps = load_episodes(episodes) if isinstance(episodes, (str, Path)) else list(episodes)
-            return EpisodeList(eps, shuffle=shuffle)
+            eps = list(episodes)
+            check_scene_files(eps, scenes_dir)
+            return EpisodeList(eps, shuffle=shuffle), "world"
         ids = list(scenes) if scenes is not None else split_scene_ids(split, num_scenes)
         for sid in ids:
             if not sid.startswith("house/") and not Path(sid).exists():
                 raise FileNotFoundError(f"scene file {sid!r} does not exist; pass existing "
                                         "paths or 'house/<seed>' ids")
-        return EpisodeGenerator(ids, rules, per_scene, balanced)
+        return EpisodeGenerator(ids, rules, per_scene, balanced), "world"
 
     # --- Gymnasium API ------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -143,7 +167,7 @@ class IndoPointNavEnv(gym.Env):
         return self._observe(), self._info(MoveResult(0.0, False))
 
     def _start(self, episode: PointNavEpisode) -> None:
-        bundle = self._sim.load_scene(episode.scene_id)
+        bundle = self._sim.load_scene(episode.scene_id, episode.start_position[2])
         start, goal = episode.start_position[:2], episode.goal_position[:2]
         if not bundle.navmap.is_navigable(start):
             raise ValueError(f"episode {episode.episode_id!r}: start {start} is not navigable "

@@ -157,19 +157,26 @@ def read_episode_file(path: str | Path) -> dict[str, Any]:
         found = type(doc).__name__ if not isinstance(doc, dict) else f"keys {sorted(doc)}"
         raise EpisodeFileError(f"{path}: expected a JSON object with an 'episodes' list "
                                f"(Habitat PointNav-v1), found {found}")
-    if not doc["episodes"] and doc.get("content_scenes_path"):
-        raise EpisodeFileError(f"{path}: a Habitat split index whose episodes are in per-scene "
-                               f"files ({doc['content_scenes_path']}); load those instead")
     return doc
 
 
-def load_episodes(path: str | Path) -> list[PointNavEpisode]:
+def load_episodes(path: str | Path, allow_empty: bool = False) -> list[PointNavEpisode]:
     """Read a Habitat PointNav-v1 file (ours or Habitat's) into episodes in OUR frame.
 
     Every episode is checked; if any is bad, :class:`EpisodeFileError` lists them all by
-    episode id (``"#<index>"`` when the id is unusable or repeated) with the reason."""
+    episode id (``"#<index>"`` when the id is unusable or repeated) with the reason. A file
+    without episodes is an error (a Habitat split index whose episodes live in
+    ``content/``: read it with :func:`pointnav_env.habitat_dataset.load_dataset`) unless
+    ``allow_empty``."""
     path = Path(path)
     doc = read_episode_file(path)
+    if not doc["episodes"] and not allow_empty:
+        content = path.parent / "content"
+        hint = (f"; its episodes are in the per-scene files of {content}: pass the split file "
+                "as a dataset (gym.make(..., episodes=PATH) or experiments.pointnav "
+                "--episodes PATH read content/ as Habitat does)" if content.is_dir()
+                else "; generate episodes with `python -m pointnav_env.episodes`")
+        raise EpisodeFileError(f"{path}: the file holds no episodes{hint}")
     episodes, problems, seen = [], {}, set()
     for index, raw in enumerate(doc["episodes"]):
         key, repeated = _problem_key(raw, index, seen)

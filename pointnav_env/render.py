@@ -272,15 +272,19 @@ class Renderer:
         return self._pr
 
     def render(self, x: float, y: float, yaw: float, *, pitch: float = 0.0,
-               height: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+               height: float | None = None, floor_z: float | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
         """RGB (H, W, 3) uint8 and depth (H, W) float32 metres (z-depth along the optical
         axis, 0 where nothing is hit) from the camera of an agent at (x, y) heading ``yaw``.
 
-        ``height`` overrides the camera height above the floor (metres)."""
+        ``height`` overrides the camera height above the floor (metres); ``floor_z`` the
+        floor's height (metres; default the scene's main floor; a storey's floor in a
+        multi-storey scene)."""
         import pyrender  # noqa: PLC0415
 
         pr = self._prepare()
-        z = self._scene.floor_z + (self.camera_height if height is None else height)
+        floor = self._scene.floor_z if floor_z is None else floor_z
+        z = floor + (self.camera_height if height is None else height)
         pr.set_pose(self._cam_node, camera_pose_matrix(x, y, yaw, z, pitch))
         half_fov = self.hfov / 2 + 0.05
         if abs(pitch) < 0.3 and half_fov < math.pi / 2 - 0.05:

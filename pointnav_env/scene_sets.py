@@ -49,11 +49,27 @@ def split_of(scene_id: str) -> str | None:
                key=lambda s: SPLIT_SEED_OFFSETS[s])
 
 
-def load_scene(scene_id: str, catalog="auto", up: str = "auto") -> Scene:
+@dataclass(frozen=True)
+class SceneFileOptions:
+    """How scene files (not procedural houses) are read; see
+    :func:`~pointnav_env.scenes.files.load_scene_file`."""
+
+    up: str = "auto"
+    keep_frame: bool = False
+    repair: bool = False
+
+
+HABITAT_FILES = SceneFileOptions(up="y", keep_frame=True, repair=True)
+"""Habitat datasets: Y-up scans in the frame their episode files use, repaired."""
+
+
+def load_scene(scene_id: str, catalog="auto", up: str = "auto",
+               files: SceneFileOptions | None = None) -> Scene:
     """Build or load the scene named by ``scene_id`` (see the module docstring).
 
     ``catalog``: a SweetHomeCatalog, ``"auto"`` (the installed one, if any), ``"none"``, or
-    a catalog path; used for procedural houses only."""
+    a catalog path; used for procedural houses only. ``files`` says how a scene file is
+    read (default: ``up``, the floor shifted to z = 0, no repair)."""
     from pointnav_env.scenes.catalog_choice import open_catalog_or_none  # noqa: PLC0415
     from pointnav_env.scenes.files import load_scene_file  # noqa: PLC0415
     from pointnav_env.scenes.house import generate_house  # noqa: PLC0415
@@ -67,18 +83,27 @@ def load_scene(scene_id: str, catalog="auto", up: str = "auto") -> Scene:
         cat = catalog if not isinstance(catalog, (str, Path)) and catalog is not None \
             else open_catalog_or_none(catalog)
         return generate_house(seed, catalog=cat)
-    return load_scene_file(scene_id, up=up)
+    opts = files or SceneFileOptions(up=up)
+    return load_scene_file(scene_id, up=opts.up, keep_frame=opts.keep_frame,
+                           repair=opts.repair)
 
 
 @dataclass
 class SceneBundle:
-    """A scene and the maps computed once for it."""
+    """A scene and the maps computed once for it (for one storey: ``storey`` indexes
+    ``scene.storey_heights``; the maps hold that storey alone)."""
 
     scene_id: str
     scene: Scene
     navmap: NavMap
     fine: TopDownMaps  # 2.5 cm layers for local maps
     fine_classes: np.ndarray  # (rows, cols) uint8 layout classes of ``fine``
+    storey: int = 0
+
+    @property
+    def floor_z(self) -> float:
+        """Height (m) of this bundle's storey floor."""
+        return self.navmap.topdown.floor_z
 
 
 def build_bundle(scene_id: str, catalog="auto", agent_radius: float = AGENT_RADIUS,
@@ -88,44 +113,100 @@ def build_bundle(scene_id: str, catalog="auto", agent_radius: float = AGENT_RADI
                              agent_radius, agent_height)
 
 
+def _main_storey(scene: Scene) -> int:
+    return scene.storey_heights.index(scene.floor_z) if scene.floor_z in scene.storey_heights \
+        else 0
+
+
 def bundle_from_scene(scene_id: str, scene: Scene, agent_radius: float = AGENT_RADIUS,
-                      agent_height: float = AGENT_HEIGHT) -> SceneBundle:
-    """The maps of an already built ``scene`` (e.g. a house with its own HouseParams)."""
+                      agent_height: float = AGENT_HEIGHT, storey: int | None = None,
+                      cache_params: dict | None = None) -> SceneBundle:
+    """The maps of an already built ``scene`` (e.g. a house with its own HouseParams) for
+    one storey (default: the one at ``scene.floor_z``). ``cache_params``: how the scene
+    file was read, to cache its maps on disk (:mod:`pointnav_env.map_cache`); ``None``
+    builds them without the cache."""
+    from pointnav_env.storeys import ceiling_of  # noqa: PLC0415
+
+    storeys = scene.storey_heights
+    index = _main_storey(scene) if storey is None else storey
+    floor_z, ceiling_z = storeys[index], ceiling_of(storeys, index)
+    key = None
+    if cache_params is not None:
+        from pointnav_env import map_cache  # noqa: PLC0415
+
+        key = map_cache.cache_key(scene_id, {**cache_params, "floor_z": floor_z,
+                                             "ceiling_z": ceiling_z, "radius": agent_radius,
+                                             "height": agent_height})
+        cached = map_cache.load_maps(key)
+        if cached is not None:
+            coarse, fine = cached
+            return SceneBundle(scene_id, scene, NavMap(coarse, agent_radius), fine,
+                               fine.layout_classes(), index)
     mesh = scene.combined_mesh()
-    navmap = NavMap.from_mesh(mesh, resolution=GLOBAL_MAP_RESOLUTION, agent_radius=agent_radius,
-                              floor_z=scene.floor_z, agent_height=agent_height)
     b = mesh.bounds
-    grid = GridSpec.covering(b[0, :2], b[1, :2], LOCAL_MAP_RESOLUTION, margin=3.5)
-    fine = compute_topdown(mesh, grid, scene.floor_z)
-    return SceneBundle(scene_id, scene, navmap, fine, fine.layout_classes())
+    grid = GridSpec.covering(b[0, :2], b[1, :2], GLOBAL_MAP_RESOLUTION, margin=0.5)
+    navmap = NavMap(compute_topdown(mesh, grid, floor_z, body_height=agent_height,
+                                    ceiling_z=ceiling_z), agent_radius)
+    fine_grid = GridSpec.covering(b[0, :2], b[1, :2], LOCAL_MAP_RESOLUTION, margin=3.5)
+    fine = compute_topdown(mesh, fine_grid, floor_z, ceiling_z=ceiling_z)
+    if key is not None:
+        map_cache.save_maps(key, navmap.topdown, fine)
+    return SceneBundle(scene_id, scene, navmap, fine, fine.layout_classes(), index)
 
 
 class BundleCache:
-    """A small LRU of scene bundles (scenes are expensive to build: ~1 s)."""
+    """A small LRU of scene bundles (scenes are expensive to build: ~1 s), one per storey
+    of a scene; the last scene loaded is kept so that its other storeys reuse it.
+    ``files`` says how scene files are read."""
 
     def __init__(self, capacity: int = 4, catalog="auto", agent_radius: float = AGENT_RADIUS,
-                 agent_height: float = AGENT_HEIGHT):
+                 agent_height: float = AGENT_HEIGHT, files: SceneFileOptions | None = None):
         self.capacity, self.catalog = capacity, catalog
         self.agent_radius, self.agent_height = agent_radius, agent_height
-        self._items: OrderedDict[str, SceneBundle] = OrderedDict()
+        self.files = files or SceneFileOptions()
+        self._items: OrderedDict[tuple[str, int], SceneBundle] = OrderedDict()
+        self._last_scene: tuple[str, Scene] | None = None
 
-    def get(self, scene_id: str) -> SceneBundle:
-        if scene_id in self._items:
-            self._items.move_to_end(scene_id)
-            return self._items[scene_id]
-        bundle = build_bundle(scene_id, self.catalog, self.agent_radius,
-                              agent_height=self.agent_height)
-        self._items[scene_id] = bundle
-        while len(self._items) > self.capacity:
-            self._items.popitem(last=False)
+    def scene(self, scene_id: str) -> Scene:
+        """The scene itself (loaded once while it is the latest one asked for, or taken
+        from a cached bundle)."""
+        for (sid, _), bundle in self._items.items():
+            if sid == scene_id:
+                return bundle.scene
+        if self._last_scene is None or self._last_scene[0] != scene_id:
+            self._last_scene = (scene_id, load_scene(scene_id, self.catalog, files=self.files))
+        return self._last_scene[1]
+
+    def get(self, scene_id: str, z: float | None = None) -> SceneBundle:
+        """The bundle of the storey of ``scene_id`` that an agent at height ``z`` (m)
+        stands on (default: the main floor). Raises
+        :class:`~pointnav_env.storeys.StoreyError` when no storey's floor is at ``z``."""
+        from pointnav_env.storeys import storey_index  # noqa: PLC0415
+
+        for key, bundle in self._items.items():
+            if key[0] == scene_id and (
+                    (z is None and bundle.floor_z == bundle.scene.floor_z) or
+                    (z is not None and storey_index(bundle.scene.storey_heights, z) == key[1])):
+                self._items.move_to_end(key)
+                return bundle
+        scene = self.scene(scene_id)
+        storey = None if z is None else storey_index(scene.storey_heights, z)
+        is_file = not scene_id.startswith(HOUSE_PREFIX)
+        params = ({"up": self.files.up, "keep_frame": self.files.keep_frame,
+                   "repair": self.files.repair} if is_file else None)
+        bundle = bundle_from_scene(scene_id, scene, self.agent_radius, self.agent_height,
+                                   storey, cache_params=params)
+        self.put(bundle)
         return bundle
 
     def put(self, bundle: SceneBundle) -> None:
         """Add a bundle built elsewhere (it counts toward the capacity like any other)."""
-        self._items[bundle.scene_id] = bundle
-        self._items.move_to_end(bundle.scene_id)
+        key = (bundle.scene_id, bundle.storey)
+        self._items[key] = bundle
+        self._items.move_to_end(key)
         while len(self._items) > self.capacity:
             self._items.popitem(last=False)
 
     def clear(self) -> None:
         self._items.clear()
+        self._last_scene = None

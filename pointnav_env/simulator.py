@@ -16,7 +16,7 @@ import numpy as np
 from pointnav_env.conventions import (AGENT_HEIGHT, AGENT_RADIUS, CAMERA_HEIGHT, FORWARD_STEP,
                                       HFOV_DEG, TURN_ANGLE_DEG, wrap_angle)
 from pointnav_env.render import Renderer
-from pointnav_env.scene_sets import BundleCache, SceneBundle, bundle_from_scene
+from pointnav_env.scene_sets import BundleCache, SceneBundle, SceneFileOptions, bundle_from_scene
 
 
 @dataclass(frozen=True)
@@ -34,6 +34,7 @@ class SimConfig:
     allow_sliding: bool = False
     collision_step: float = 0.01
     scene_cache: int = 4
+    scene_files: SceneFileOptions = SceneFileOptions()  # how scene files are read
 
     def __post_init__(self) -> None:
         for name in ("width", "height"):
@@ -86,25 +87,32 @@ class Simulator:
     def __init__(self, config: SimConfig, catalog="auto") -> None:
         self.config = config
         self.catalog = catalog
-        self._cache = BundleCache(config.scene_cache, catalog, config.agent_radius,
-                                  config.agent_height)
+        self._cache = self._new_cache()
         self.renderer = Renderer(config.width, config.height, config.hfov_deg,
                                  config.camera_height)
         self.scene_id: str | None = None
+        self._storey_z: float | None = None  # the height the current storey was chosen by
         self._bundle: SceneBundle | None = None
         self.agent = AgentState(0.0, 0.0, 0.0)
         self.estimated_pose: np.ndarray | None = None  # (x, y, yaw) odometry, when noisy
         self._frame: tuple[np.ndarray, np.ndarray] | None = None
 
     # --- scene ------------------------------------------------------------------------
-    def load_scene(self, scene_id: str) -> SceneBundle:
-        """Switch to ``scene_id`` (built once and cached)."""
-        if scene_id != self.scene_id or self._bundle is None:
-            self._bundle = self._cache.get(scene_id)
-            self.scene_id = scene_id
-            self.renderer.set_scene(self._bundle.scene)
+    def _new_cache(self) -> BundleCache:
+        c = self.config
+        return BundleCache(c.scene_cache, self.catalog, c.agent_radius, c.agent_height,
+                           c.scene_files)
+
+    def load_scene(self, scene_id: str, z: float | None = None) -> SceneBundle:
+        """Switch to ``scene_id``'s storey at height ``z`` (m; default its main floor),
+        built once and cached. Raises :class:`~pointnav_env.storeys.StoreyError` when no
+        storey's floor is at ``z``."""
+        bundle = self._cache.get(scene_id, z)
+        if bundle is not self._bundle:
+            self._bundle, self.scene_id, self._storey_z = bundle, scene_id, z
+            self.renderer.set_scene(bundle.scene)  # the same Scene for every storey: no upload
             self._frame = None
-        return self._bundle
+        return bundle
 
     def add_scene(self, scene_id: str, scene) -> SceneBundle:
         """Make an already built :class:`Scene` available under ``scene_id`` (for scenes
@@ -119,7 +127,7 @@ class Simulator:
         if self._bundle is None:
             if self.scene_id is None:
                 raise RuntimeError("no scene loaded; call reset() first")
-            self.load_scene(self.scene_id)
+            self.load_scene(self.scene_id, self._storey_z)
         return self._bundle  # type: ignore[return-value]
 
     # --- agent ------------------------------------------------------------------------
@@ -174,7 +182,7 @@ class Simulator:
         if self._frame is None:
             self.bundle  # noqa: B018  (make sure the scene is loaded into the renderer)
             a = self.agent
-            self._frame = self.renderer.render(a.x, a.y, a.yaw)
+            self._frame = self.renderer.render(a.x, a.y, a.yaw, floor_z=self.bundle.floor_z)
         return self._frame
 
     def geodesic_to(self, goal_xy) -> float:
@@ -189,8 +197,7 @@ class Simulator:
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_bundle"], state["_frame"] = None, None
-        state["_cache"] = BundleCache(self.config.scene_cache, self.catalog,
-                                      self.config.agent_radius, self.config.agent_height)
+        state["_cache"] = self._new_cache()
         state["renderer"] = Renderer(self.config.width, self.config.height,
                                      self.config.hfov_deg, self.config.camera_height)
         return state

@@ -161,14 +161,19 @@ class ColumnHits:
     n_cells: int
 
 
-def cast_columns(mesh: trimesh.Trimesh, grid: GridSpec) -> ColumnHits:
-    """Cast one ray per cell centre straight down from above ``mesh`` (all hits)."""
+def cast_columns(mesh: trimesh.Trimesh, grid: GridSpec, ceiling_z: float | None = None
+                 ) -> ColumnHits:
+    """Cast one ray per cell centre straight down from above ``mesh`` (all hits; with
+    ``ceiling_z``, only the hits at or below that height: the storeys above are ignored)."""
     rows, cols = grid.shape
     rc = np.stack(np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij"), -1).reshape(-1, 2)
     xy = grid.cell_to_world(rc)
     origins = np.column_stack([xy, np.full(len(xy), mesh.bounds[1, 2] + 0.1)])
     dirs = np.tile([0.0, 0.0, -1.0], (len(xy), 1))
     loc, idx_ray, idx_tri = mesh.ray.intersects_location(origins, dirs, multiple_hits=True)
+    if ceiling_z is not None:
+        below = loc[:, 2] <= ceiling_z
+        loc, idx_ray, idx_tri = loc[below], idx_ray[below], idx_tri[below]
     nz = mesh.face_normals[idx_tri, 2]
     order = np.lexsort((-loc[:, 2], idx_ray))
     cell, z, nz = idx_ray[order], loc[order, 2], nz[order]
@@ -212,14 +217,17 @@ def _fill_small_free(free: np.ndarray, obstacle: np.ndarray, max_cells: int) -> 
 
 def compute_topdown(mesh: trimesh.Trimesh, grid: GridSpec, floor_z: float | None = None,
                     min_free_region_m2: float = 1.2,
-                    body_height: float = OBSTACLE_MAX_HEIGHT) -> TopDownMaps:
+                    body_height: float = OBSTACLE_MAX_HEIGHT,
+                    ceiling_z: float | None = None) -> TopDownMaps:
     """All layers of a world-frame mesh (Z up, metres) on ``grid``.
 
     ``floor_z`` defaults to :func:`detect_floor_height`; ``body_height`` is the top of the
-    body band (the agent's height, 1.5 m by default). Cost: one multi-hit ray per cell plus
-    the triangles once per band (body and view)."""
+    body band (the agent's height, 1.5 m by default); ``ceiling_z`` (m) ignores every
+    surface above it in the column test, for a storey with another one above (without it,
+    the upper floor of a scan, a single surface, would read as a solid down to this one).
+    Cost: one multi-hit ray per cell plus the triangles once per band (body and view)."""
     fz = detect_floor_height(mesh) if floor_z is None else float(floor_z)
-    hits = cast_columns(mesh, grid)
+    hits = cast_columns(mesh, grid, ceiling_z)
     body = _band_layer(mesh, grid, hits, fz, Band(BODY_BAND.lo, body_height))
     view = _band_layer(mesh, grid, hits, fz, VIEW_BAND)
     floor_hit = hits.up & (np.abs(hits.z - fz) <= FLOOR_TOLERANCE)

@@ -6,6 +6,12 @@ axis is ``"auto"`` by default: the axis carrying the most horizontal surface are
 and ceilings), signed so that the upward-facing area lies below the downward-facing one.
 glTF files are nominally Y-up, but scene exports are often Z-up (Habitat's test scenes are),
 so guessing from the geometry is safer than trusting the format; pass ``up=`` to override.
+
+Habitat's datasets keep the file's own frame (``keep_frame=True``: Y up rotated to Z up, no
+shift), since their episode files give positions in it; scans are then repaired
+(``repair=True``: :mod:`pointnav_env.scenes.repair`). A file's colours and textures render
+as they are (``Scene.lit`` is False): scans carry their lighting baked in, and Habitat
+renders them unlit.
 """
 
 from __future__ import annotations
@@ -16,7 +22,9 @@ import numpy as np
 import trimesh
 
 from pointnav_env.conventions import UpAxis, up_axis_rotation
+from pointnav_env.scenes.repair import repair_winding
 from pointnav_env.scenes.scene import Scene, SceneMetadata, SceneObject, Texture
+from pointnav_env.storeys import find_storeys
 from pointnav_env.topdown import NoFloorError, detect_floor_height
 
 SUPPORTED_SUFFIXES = (".glb", ".gltf", ".obj", ".ply", ".stl", ".off")
@@ -88,13 +96,20 @@ def _visual_parts(mesh: trimesh.Trimesh, name: str
     return vc.astype(np.uint8), None, None
 
 
-def load_scene_file(path: str | Path, up: UpAxis | str = "auto", scale: float = 1.0) -> Scene:
+def load_scene_file(path: str | Path, up: UpAxis | str = "auto", scale: float = 1.0,
+                    keep_frame: bool = False, repair: bool = False) -> Scene:
     """Load a mesh file as a :class:`Scene`.
 
     Args:
         path: the file (.glb, .gltf, .obj, .ply, .stl, .off).
         up: the file's up axis ("x", "y", "z", "-x", "-y", "-z"), or "auto" to guess it.
         scale: multiplies all coordinates (for files not in metres).
+        keep_frame: keep the file's coordinates (only rotated so that ``up`` is +Z):
+            ``floor_z`` is then the detected floor's height, not 0. Habitat datasets need
+            it: their episodes give positions in the scene file's frame.
+        repair: make triangle winding consistent per surface (scans; see
+            :mod:`pointnav_env.scenes.repair`); how many faces changed is recorded in
+            ``metadata.params["repaired_faces"]``.
 
     Raises:
         SceneFileError: missing, unsupported, unreadable or empty file, or no floor.
@@ -116,6 +131,7 @@ def load_scene_file(path: str | Path, up: UpAxis | str = "auto", scale: float = 
     meshes = [(name, g) for name, g in _world_geometry(loaded) if len(g.faces)]
     if not meshes:
         raise SceneFileError(f"scene file {str(p)!r} holds no triangles")
+    repaired = sum(repair_winding(g) for _, g in meshes) if repair else 0
     combined = trimesh.util.concatenate([trimesh.Trimesh(g.vertices, g.faces, process=False)
                                          for _, g in meshes])
     up_axis = guess_up_axis(combined) if up == "auto" else up
@@ -127,7 +143,8 @@ def load_scene_file(path: str | Path, up: UpAxis | str = "auto", scale: float = 
     except NoFloorError as e:
         raise SceneFileError(f"scene file {str(p)!r} (up axis {up_axis!r}): {e}") from e
     shift = np.eye(4)
-    shift[2, 3] = -floor_z
+    if not keep_frame:
+        shift[2, 3] = -floor_z
     objects = []
     for k, (name, g) in enumerate(meshes):
         color, tex, uv = _visual_parts(g, name)
@@ -137,8 +154,12 @@ def load_scene_file(path: str | Path, up: UpAxis | str = "auto", scale: float = 
         objects.append(SceneObject(f"{k:03d}_{name}", _category(name), m, texture=tex, uv=uv,
                                    source=f"file:{p.name}"))
     meta = SceneMetadata(source=f"file:{p.resolve()}", params={
-        "up": up_axis, "up_requested": up, "scale": scale, "floor_offset": float(floor_z)})
-    return Scene(objects, meta, floor_z=0.0)
+        "up": up_axis, "up_requested": up, "scale": scale, "floor_offset": float(floor_z),
+        "keep_frame": keep_frame, "repaired_faces": repaired})
+    main_floor = float(floor_z) if keep_frame else 0.0
+    combined.apply_transform(shift)
+    return Scene(objects, meta, floor_z=main_floor, lit=False,
+                 storeys=find_storeys(combined, main_floor))
 
 
 def _world_geometry(loaded: trimesh.Scene) -> list[tuple[str, trimesh.Trimesh]]:

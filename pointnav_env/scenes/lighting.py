@@ -56,7 +56,10 @@ def light_factors(scene: Scene, points: np.ndarray, normals: np.ndarray,
 
 
 def baked_colors(scene: Scene, lights: list[Light] | None = None) -> list[np.ndarray]:
-    """Per object, (N, 4) float32 RGBA in [0, 1]: albedo x light factor."""
+    """Per object, (N, 4) float32 RGBA in [0, 1]: albedo x light factor (the albedo alone
+    for an unlit scene, ``scene.lit`` False)."""
+    if not scene.lit:
+        return [_rgba(obj.albedo) for obj in scene.objects]
     if lights is None:
         lights = scene.lights or default_lights(scene)
     out = []
@@ -67,7 +70,12 @@ def baked_colors(scene: Scene, lights: list[Light] | None = None) -> list[np.nda
         else:
             f = light_factors(scene, np.asarray(obj.mesh.vertices), vertex_normals(obj), lights)
             lit = albedo * f
-        rgba = np.ones((len(albedo), 4), np.float32)
-        rgba[:, :3] = np.clip(lit, 0.0, 1.0)
-        out.append(rgba)
+        out.append(_rgba(lit))
     return out
+
+
+def _rgba(rgb: np.ndarray) -> np.ndarray:
+    """(N, 3) linear colours -> (N, 4) float32 RGBA, clipped to [0, 1], opaque."""
+    rgba = np.ones((len(rgb), 4), np.float32)
+    rgba[:, :3] = np.clip(rgb, 0.0, 1.0)
+    return rgba

@@ -156,6 +156,11 @@ class Scene:
         ambient: ambient light level in [0, 1] added to every surface.
         rooms, doorways: the floor plan, when known.
         metadata: provenance and licences.
+        lit: bake ``lights`` and ``ambient`` into the colours (procedural houses); ``False``
+            renders the albedo as it is (scene files and scans, whose lighting is baked into
+            their colours and textures already, as Habitat renders them: unlit).
+        storeys: floor heights (m, ascending) of every storey, ``floor_z`` among them;
+            empty means one storey at ``floor_z``.
     """
 
     objects: list[SceneObject]
@@ -165,6 +170,8 @@ class Scene:
     ambient: float = 0.45
     rooms: list[Room] = field(default_factory=list)
     doorways: list[Doorway] = field(default_factory=list)
+    lit: bool = True
+    storeys: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         names = [o.name for o in self.objects]
@@ -179,6 +186,11 @@ class Scene:
             raise ValueError("scene has no objects")
         b = np.array([o.mesh.bounds for o in self.objects])
         return np.stack([b[:, 0].min(axis=0), b[:, 1].max(axis=0)])
+
+    @property
+    def storey_heights(self) -> tuple[float, ...]:
+        """Floor heights (m, ascending) of the scene's storeys; ``(floor_z,)`` for one."""
+        return tuple(self.storeys) or (self.floor_z,)
 
     @property
     def num_triangles(self) -> int:
