@@ -73,6 +73,10 @@ class PointNavConfig:
     image_size: int = 128
     precision: str = "auto"              # learned mappers: auto (bf16 on native-bf16 CPUs) | fp32 | bf16
     checkpoints: dict[str, str] = field(default_factory=dict)
+    episodes: str = ""                   # a Habitat dataset path (DATA_PATH) instead of --split houses
+    scenes_dir: str = ""                 # Habitat's SCENES_DIR
+    content_scenes: list[str] = field(default_factory=lambda: ["*"])  # Habitat's CONTENT_SCENES
+    scene_up: str = "y"                  # up axis of the dataset's scene files
     out: str = ""
     fresh: bool = False
 
@@ -141,6 +145,18 @@ def parse(argv: list[str] | None) -> PointNavConfig:
     p.add_argument("--checkpoint", action="append", default=[], metavar="NAME=PATH",
                    help="weights for a mapper or policy instead of the shipped ones, e.g. "
                         "indolayout=runs/indolayout/best.pt, local_policy=..., ppo=...")
+    p.add_argument("--episodes", default=None, metavar="PATH",
+                   help="a Habitat PointNav dataset instead of the --split houses (Habitat's "
+                        "DATASET.DATA_PATH): an episode file, a split file with "
+                        "content/<scene>.json.gz beside it, or a template with {split} "
+                        "(filled by --split); every episode in it is played")
+    p.add_argument("--scenes-dir", default=None, metavar="DIR",
+                   help="the folder scene ids resolve against (Habitat's SCENES_DIR; a "
+                        "leading data/scene_datasets/ is stripped), e.g. data/scene_datasets")
+    p.add_argument("--content-scenes", default="*",
+                   help="comma-separated scene names to keep (Habitat's CONTENT_SCENES), * = all")
+    p.add_argument("--scene-up", default="y", choices=("x", "y", "z", "-x", "-y", "-z"),
+                   help="up axis of the dataset's scene files (Habitat's scans: y)")
     p.add_argument("--out", default=None, help="default results/pointnav/<mappers>")
     p.add_argument("--fresh", action="store_true", help="ignore episodes recorded earlier")
     a = p.parse_args(argv)
@@ -168,6 +184,12 @@ def parse(argv: list[str] | None) -> PointNavConfig:
                          local_policies=a.local_policy or ["heuristic"], ppo=PPO_AGENT in a.agent,
                          ppo_deterministic=a.ppo_deterministic, precision=a.precision,
                          checkpoints=dict(kv.split("=", 1) for kv in a.checkpoint))
+    if a.episodes:
+        cfg.episodes, cfg.scene_up = a.episodes, a.scene_up
+        cfg.scenes_dir = a.scenes_dir or ""
+        cfg.content_scenes = [c.strip() for c in a.content_scenes.split(",") if c.strip()]
+    elif a.scenes_dir or a.content_scenes != "*":
+        p.error("--scenes-dir and --content-scenes need --episodes PATH (a Habitat dataset)")
     for extra in a.agent:
         if extra != PPO_AGENT:
             p.error(f"unknown --agent {extra!r}; valid: {PPO_AGENT}")
@@ -186,6 +208,8 @@ def parse(argv: list[str] | None) -> PointNavConfig:
         tag += f"_pose{cfg.pose_estimator}"
     if cfg.sliding:
         tag += "_sliding"
+    if cfg.episodes:
+        tag = f"{_dataset_tag(cfg.episodes, cfg.split)}/{tag}"
     try:
         navigator_config(cfg.nav)
     except ValueError as e:
@@ -193,6 +217,34 @@ def parse(argv: list[str] | None) -> PointNavConfig:
     cfg.out = a.out or f"results/pointnav/{tag}"
     cfg.fresh = a.fresh
     return cfg
+
+
+def _episodes_note(cfg: PointNavConfig, episodes: list, records: list[dict]) -> str:
+    """Where the episodes came from, and for a dataset how far our geodesic distances are
+    from the file's (which SPL uses, as Habitat's does)."""
+    if not cfg.episodes:
+        return (f"{cfg.episodes_per_difficulty} episodes per difficulty on {cfg.num_scenes} "
+                f"'{cfg.split}' houses")
+    scenes = len({e.scene_id for e in episodes})
+    by_id = {e.episode_id: e.geodesic_distance for e in episodes}
+    rel = [abs(r["geodesic_recomputed"] - by_id[r["episode_id"]]) / by_id[r["episode_id"]]
+           for r in records if r.get("geodesic_recomputed") is not None
+           and np.isfinite(r["geodesic_recomputed"]) and r["episode_id"] in by_id]
+    geo = (f"; our geodesic vs the file's (SPL uses the file's): median "
+           f"{100 * np.median(rel):.1f} %, worst {100 * max(rel):.1f} %" if rel else "")
+    return (f"{len(episodes)} episodes of {cfg.episodes} (split {cfg.split}, scenes dir "
+            f"{cfg.scenes_dir or '-'}, content scenes {','.join(cfg.content_scenes)}) on "
+            f"{scenes} scenes{geo}")
+
+
+def _dataset_tag(episodes: str, split: str) -> str:
+    """A run folder name for a dataset path: the folder holding its split (``gibson_v1_val``
+    for ``.../pointnav/gibson/v1/{split}/{split}.json.gz``)."""
+    from pointnav_env.habitat_dataset import resolve_data_path  # noqa: PLC0415
+
+    path = resolve_data_path(episodes, split) if "{split}" in episodes else Path(episodes)
+    parts = [p for p in path.parent.parts[-3:] if p not in ("", "/")]
+    return "_".join(parts) or path.stem
 
 
 def _key_value(text: str, parser: argparse.ArgumentParser) -> tuple[str, str]:
@@ -212,15 +264,25 @@ def agent_names(cfg: PointNavConfig) -> list[str]:
     return names
 
 
-def episodes_for(cfg: PointNavConfig) -> list:
-    """The run's episodes: read back from the run's ``episodes.json.gz``, else the shipped
-    file for these parameters (``pointnav_env.shipped_episodes``), else generated with
-    Habitat's rules; saved into the run folder either way."""
+def episodes_for(cfg: PointNavConfig) -> tuple[list, str]:
+    """The run's episodes and the frame of their scenes ("world" or "habitat"): the
+    ``--episodes`` dataset, read as Habitat reads it; else read back from the run's
+    ``episodes.json.gz``, else the shipped file for these parameters
+    (``pointnav_env.shipped_episodes``), else generated with Habitat's rules; saved into the
+    run folder either way."""
     path = Path(cfg.out) / "episodes.json.gz"
+    if cfg.episodes:
+        from pointnav_env.habitat_dataset import load_dataset  # noqa: PLC0415
+
+        data = load_dataset(cfg.episodes, cfg.scenes_dir or None, cfg.split, cfg.content_scenes)
+        save_episodes(path, data.episodes, metadata={
+            "dataset": str(data.path), "content_files": [str(f) for f in data.content_files],
+            "scene_frame": data.scene_frame})
+        return data.episodes, data.scene_frame
     if path.exists():
         eps = load_episodes(path)
         if len(eps) == 3 * cfg.episodes_per_difficulty:
-            return eps
+            return eps, "world"
     shipped = shipped_episode_file(cfg.split, cfg.num_scenes, cfg.episodes_per_difficulty,
                                    cfg.seed)
     if shipped is not None:
@@ -232,7 +294,7 @@ def episodes_for(cfg: PointNavConfig) -> list:
         raise ValueError(f"split {cfg.split!r} gave no episodes")
     save_episodes(path, eps, metadata={"split": cfg.split, "seed": cfg.seed,
                                        "shipped": shipped.name if shipped else None})
-    return eps
+    return eps, "world"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -245,7 +307,7 @@ def main(argv: list[str] | None = None) -> int:
         for pol in cfg.local_policies:
             if pol not in ("heuristic", "learned"):
                 raise ValueError(f"unknown local policy {pol!r}; valid: heuristic, learned")
-        episodes = episodes_for(cfg)
+        episodes, scene_frame = episodes_for(cfg)
     except (ValueError, KeyError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -254,6 +316,8 @@ def main(argv: list[str] | None = None) -> int:
                   "sensors": sensors_for(agents, depth=pose_needs_depth(cfg.pose_estimator)),
                   "actuation_noise": cfg.noise,
                   "odometry_noise": cfg.odometry_noise, "allow_sliding": cfg.sliding}
+    if scene_frame != "world":
+        env_kwargs.update(scene_frame=scene_frame, scene_up=cfg.scene_up)
     spec = RunSpec(env_kwargs, cfg.checkpoints, cfg.seed, cfg.max_steps,
                    str(out / "videos") if cfg.video else None,
                    navigator={**cfg.nav, "local_goal_distance": cfg.local_goal_distance,
@@ -279,6 +343,7 @@ def main(argv: list[str] | None = None) -> int:
     done = {(r["agent"], r["episode_id"]) for rs in records.values() for r in rs}
     tasks = [(a, e.to_dict(), i < cfg.video) for a in agents for i, e in enumerate(episodes)
              if (a, e.episode_id) not in done]
+    tasks.sort(key=lambda t: t[1]["scene_id"])  # by scene: each worker loads a scene once
     resolved = {**asdict(cfg), "navigator": asdict(navigator_config(spec.navigator))}
     write_json(out / "config.json", resolved)
     # one bar per agent: each agent's rate estimates its own remaining time (the follower's
@@ -326,8 +391,7 @@ def main(argv: list[str] | None = None) -> int:
                 ["difficulty", "agent", "success [95 % CI]", "SPL [95 % CI]", "SoftSPL",
                  "time (steps)", "collisions", "mapper ms/step", "plans the map changed",
                  "episodes", "errors"],
-                notes=f"{cfg.episodes_per_difficulty} episodes per difficulty on {cfg.num_scenes} "
-                      f"'{cfg.split}' houses, seed {cfg.seed}; max {cfg.max_steps} steps; noise "
+                notes=_episodes_note(cfg, episodes, all_records) + f", seed {cfg.seed}; max {cfg.max_steps} steps; noise "
                       f"multipliers: actuation {cfg.noise:g}, odometry {cfg.odometry_noise:g}; local "
                       f"goals {cfg.local_goal_distance:g} m ahead on the plan; pose estimator "
                       f"{cfg.pose_estimator}; sliding "

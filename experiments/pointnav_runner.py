@@ -160,6 +160,9 @@ def run_episode(env, agent, episode: PointNavEpisode, max_steps: int,
     The env and the agent are seeded with :func:`episode_seed` of ``seed``."""
     s = episode_seed(seed, episode)
     obs, info = env.reset(seed=s, options={"episode": episode})
+    # our geodesic on the episode's storey; SPL uses the episode's (a Habitat file's own)
+    recomputed = env.unwrapped.sim.geodesic_to(episode.goal_position[:2])
+    storey = env.unwrapped.sim.bundle.storey
     agent.reset(seed=s)
     steps, agent_s, pose_error = 0, [], None
     mapper = getattr(agent, "mapper", None)
@@ -189,7 +192,8 @@ def run_episode(env, agent, episode: PointNavEpisode, max_steps: int,
                 "collision_cells"):  # the navigator's own counts
         if hasattr(state, key):
             rec[key] = int(getattr(state, key))
-    rec.update(steps=steps, stopped=bool(done),
+    rec.update(steps=steps, stopped=bool(done), geodesic_recomputed=float(recomputed),
+               storey=storey,
                agent_ms_median=1000 * float(np.median(agent_s)) if agent_s else math.nan)
     if isinstance(mapper, TimedMapper) and mapper.seconds:
         rec["mapper_ms_median"] = 1000 * float(np.median(mapper.seconds[-steps:]))

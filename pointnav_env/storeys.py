@@ -7,8 +7,10 @@ that storey alone (:func:`pointnav_env.scene_sets.bundle_from_scene` with the st
 ``floor_z`` and ``ceiling_z``).
 
 A storey is a height band of upward-facing, near-horizontal surface holding a sizeable share
-of the main floor's area, at least ``MIN_STOREY_GAP`` metres from every other storey: table
-tops, beds and counters lie within that gap above their floor and never count.
+of the main floor's area, at least ``MIN_STOREY_GAP`` metres from every other storey (table
+tops, beds and counters lie within that gap above their floor and never count), with room to
+stand above most of it (the top of a ceiling slab, with the next floor just above, does not
+count).
 """
 
 from __future__ import annotations
@@ -25,7 +27,10 @@ START_ABOVE_FLOOR = 0.5
 few cm above a scan's floor; 0.5 m tolerates ramps and uneven scans)."""
 CEILING_MARGIN = 0.05
 """The storey above starts this far (m) below its floor height (its floor's top surface)."""
+MIN_HEADROOM = 1.5
+"""Metres of free space above a storey's floor (the agent's height)."""
 _BIN = 0.05
+_HEADROOM_SAMPLES = 200
 
 
 class StoreyError(ValueError):
@@ -38,8 +43,9 @@ def find_storeys(mesh: trimesh.Trimesh, main_floor_z: float) -> tuple[float, ...
     ``main_floor_z`` (the scene's walkable floor, :func:`~pointnav_env.topdown.
     detect_floor_height`) is always one of them, exactly; the others are the 5 cm height bins
     of upward-facing surface with at least ``MIN_STOREY_SHARE`` of the main floor's bin area,
-    at least ``MIN_STOREY_GAP`` from every storey already taken (largest bins first), each at
-    the area-weighted mean height of its bin."""
+    at least ``MIN_STOREY_GAP`` from every storey already taken (largest bins first) and with
+    ``MIN_HEADROOM`` above most of its surface, each at the area-weighted mean height of its
+    bin."""
     if len(mesh.faces) == 0:
         return (float(main_floor_z),)
     up = mesh.face_normals[:, 2] > 0.9
@@ -56,9 +62,22 @@ def find_storeys(mesh: trimesh.Trimesh, main_floor_z: float) -> tuple[float, ...
         if per_bin[b] < MIN_STOREY_SHARE * main_area:
             break
         h = float(mean_z[b])
-        if all(abs(h - s) >= MIN_STOREY_GAP for s in storeys):
+        if all(abs(h - s) >= MIN_STOREY_GAP for s in storeys) and \
+                _has_headroom(mesh, np.nonzero(up)[0][bins == b]):
             storeys.append(h)
     return tuple(sorted(storeys))
+
+
+def _has_headroom(mesh: trimesh.Trimesh, faces: np.ndarray) -> bool:
+    """Whether most of ``faces`` (indices of upward-facing triangles) have ``MIN_HEADROOM``
+    of free space above them (one upward ray from each of up to 200 of them)."""
+    pick = faces[np.linspace(0, len(faces) - 1, min(len(faces), _HEADROOM_SAMPLES)).astype(int)]
+    origins = mesh.triangles_center[pick] + np.array([0.0, 0.0, 0.01])
+    dirs = np.tile([0.0, 0.0, 1.0], (len(pick), 1))
+    loc, ray, _ = mesh.ray.intersects_location(origins, dirs, multiple_hits=False)
+    clear = np.full(len(pick), np.inf)
+    clear[ray] = loc[:, 2] - origins[ray, 2]
+    return bool(np.mean(clear >= MIN_HEADROOM) >= 0.5)
 
 
 def storey_index(storeys: tuple[float, ...], z: float) -> int:
