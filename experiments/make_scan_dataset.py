@@ -30,14 +30,16 @@ def main(argv: list[str] | None = None) -> int:
                    help="episodes of each difficulty per storey (fewer where a storey has none)")
     p.add_argument("--seed", type=int, default=0, help="defects and episodes")
     p.add_argument("--splits", default="train,val", help="comma-separated: train, val")
+    p.add_argument("--scenes", type=int, default=2, help="scans per split")
     a = p.parse_args(argv)
     from pointnav_env.scan_dataset import write_dataset  # noqa: PLC0415
 
     splits = tuple(s.strip() for s in a.splits.split(",") if s.strip())
     bad = [s for s in splits if s not in ("train", "val")]
-    if bad or a.per_difficulty < 1:
-        p.error(f"--splits takes train and/or val (got {bad}); --per-difficulty >= 1")
-    summary = write_dataset(Path(a.out), a.name, a.per_difficulty, a.seed, splits)
+    if bad or a.per_difficulty < 1 or a.scenes < 1:
+        p.error(f"--splits takes train and/or val (got {bad}); --per-difficulty and --scenes "
+                ">= 1")
+    summary = write_dataset(Path(a.out), a.name, a.per_difficulty, a.seed, splits, a.scenes)
     print(json.dumps(summary, indent=1))
     root = Path(a.out)
     print(f"\nrun: python -m experiments.pointnav --mapper oracle --split val --episodes "

@@ -58,11 +58,12 @@ class ScanSpec:
     house_seeds: tuple[int, ...]
 
 
-def default_specs(split: str) -> list[ScanSpec]:
-    """The scenes of each split: two-storey scans, seeds from the split's procedural range
-    (train 0.., val 1,000,000..), so no house is in two splits."""
+def default_specs(split: str, scenes: int = 2) -> list[ScanSpec]:
+    """The ``scenes`` scenes of a split: two-storey scans, seeds from the split's procedural
+    range (train 0.., val 1,000,000..), so no house is in two splits."""
     base = {"train": 500, "val": 1_000_500}[split]
-    return [ScanSpec(f"Scan{base + 2 * k}", (base + 2 * k, base + 2 * k + 1)) for k in range(2)]
+    return [ScanSpec(f"Scan{base + 2 * k}", (base + 2 * k, base + 2 * k + 1))
+            for k in range(scenes)]
 
 
 def _stack(specs: ScanSpec) -> tuple[list[Scene], list[np.ndarray]]:
@@ -234,7 +235,7 @@ def _with_geodesic(ep: PointNavEpisode, geo: float) -> PointNavEpisode:
 
 
 def write_dataset(out: Path, name: str = "scans", per_difficulty: int = 4, seed: int = 0,
-                  splits: tuple[str, ...] = ("train", "val")) -> dict:
+                  splits: tuple[str, ...] = ("train", "val"), scenes: int = 2) -> dict:
     """Write the whole dataset under ``out`` (Habitat's layout); returns its summary, also
     written as ``out/scan_dataset.json``. Existing scene files are reused."""
     from pointnav_env.episode_io import save_episodes  # noqa: PLC0415
@@ -242,8 +243,8 @@ def write_dataset(out: Path, name: str = "scans", per_difficulty: int = 4, seed:
     summary: dict = {"name": name, "per_difficulty": per_difficulty, "seed": seed, "splits": {}}
     for split in splits:
         split_dir = out / "datasets" / "pointnav" / name / "v1" / split
-        scenes = {}
-        for k, spec in enumerate(default_specs(split)):
+        written = {}
+        for k, spec in enumerate(default_specs(split, scenes)):
             glb = out / "scene_datasets" / name / f"{spec.name}.glb"
             info = export_scan(spec, glb, seed=seed * 1000 + k) if not glb.is_file() else {}
             scene_id = f"{SCENE_PREFIX}{name}/{spec.name}.glb"
@@ -251,11 +252,11 @@ def write_dataset(out: Path, name: str = "scans", per_difficulty: int = 4, seed:
             save_episodes(split_dir / "content" / f"{spec.name}.json.gz", eps,
                           metadata={"scene_frame": "habitat", "dataset": name, "split": split,
                                     "geodesic": "clean house, before the defects"})
-            scenes[spec.name] = {**info, "episodes": counts}
+            written[spec.name] = {**info, "episodes": counts}
         write_atomic(split_dir / f"{split}.json.gz",
                      _gz({"episodes": [], "indopointnav": {"scene_frame": "habitat",
                                                            "provenance": provenance()}}))
-        summary["splits"][split] = scenes
+        summary["splits"][split] = written
     write_atomic(out / "scan_dataset.json", json.dumps(summary, indent=1) + "\n")
     return summary
 

@@ -77,10 +77,10 @@ def _visual_parts(mesh: trimesh.Trimesh, name: str
         mat = vis.material
         image = getattr(mat, "baseColorTexture", None) or getattr(mat, "image", None)
         base = getattr(mat, "baseColorFactor", None)
-        if base is None:
+        if base is None and image is None:  # an MTL's diffuse colour (Kd) alone
             base = getattr(mat, "main_color", None)
         color = np.full((n, 4), 255, np.uint8)
-        if base is not None:
+        if base is not None:  # glTF: baseColorFactor multiplies the texture
             b = np.asarray(base, float).ravel()
             b = b * 255 if b.max() <= 1.0 else b
             color[:, :len(b[:4])] = np.clip(b[:4], 0, 255).astype(np.uint8)
@@ -89,6 +89,9 @@ def _visual_parts(mesh: trimesh.Trimesh, name: str
             uv = np.asarray(vis.uv, np.float32).copy()
             uv[:, 1] = 1.0 - uv[:, 1]  # glTF/OBJ v goes up; pyrender samples images top-down
             return color, Texture(f"{name}:texture", np.ascontiguousarray(img)), uv
+        if image is not None:  # a texture without coordinates: its mean colour
+            mean = np.asarray(image.convert("RGB"), np.float64).reshape(-1, 3).mean(0)
+            color[:, :3] = np.clip(np.round(color[:, :3] * mean / 255.0), 0, 255)
         return color, None, None
     vc = np.asarray(vis.vertex_colors) if hasattr(vis, "vertex_colors") else None
     if vc is None or len(vc) != n:
@@ -131,6 +134,8 @@ def load_scene_file(path: str | Path, up: UpAxis | str = "auto", scale: float = 
     meshes = [(name, g) for name, g in _world_geometry(loaded) if len(g.faces)]
     if not meshes:
         raise SceneFileError(f"scene file {str(p)!r} holds no triangles")
+    if p.suffix.lower() == ".obj":
+        _apply_obj_vertex_colors(p, meshes)
     repaired = sum(repair_winding(g) for _, g in meshes) if repair else 0
     combined = trimesh.util.concatenate([trimesh.Trimesh(g.vertices, g.faces, process=False)
                                          for _, g in meshes])
@@ -160,6 +165,41 @@ def load_scene_file(path: str | Path, up: UpAxis | str = "auto", scale: float = 
     combined.apply_transform(shift)
     return Scene(objects, meta, floor_z=main_floor, lit=False,
                  storeys=find_storeys(combined, main_floor))
+
+
+def _obj_vertex_colors(path: Path) -> tuple[np.ndarray, np.ndarray] | None:
+    """The ``v x y z r g b`` lines of an OBJ: positions (N, 3) and colours (N, 3) uint8, or
+    ``None`` when the file has no vertex colours."""
+    rows = [line.split()[1:7] for line in path.read_text(errors="replace").splitlines()
+            if line.startswith("v ") and len(line.split()) >= 7]
+    if not rows:
+        return None
+    v = np.asarray(rows, np.float64)
+    rgb = v[:, 3:6] * (255.0 if v[:, 3:6].max() <= 1.0 else 1.0)
+    return v[:, :3], np.clip(np.round(rgb), 0, 255).astype(np.uint8)
+
+
+def _apply_obj_vertex_colors(path: Path, meshes: list[tuple[str, trimesh.Trimesh]]) -> None:
+    """Give the untextured parts of an OBJ their ``v x y z r g b`` colours. trimesh drops
+    them from any file that also has materials (a furnished apartment: coloured walls,
+    textured furniture), so they are matched back to the loaded vertices by position."""
+    table = _obj_vertex_colors(path)
+    if table is None:
+        return
+    positions, colors = table
+    from scipy.spatial import cKDTree  # noqa: PLC0415
+
+    tree = cKDTree(positions)
+    for _, g in meshes:
+        vis = g.visual
+        if isinstance(vis, trimesh.visual.texture.TextureVisuals) and vis.uv is not None and \
+                getattr(vis.material, "image", None) is not None:
+            continue
+        dist, idx = tree.query(np.asarray(g.vertices), distance_upper_bound=1e-6)
+        if np.isfinite(dist).all():
+            rgba = np.full((len(g.vertices), 4), 255, np.uint8)
+            rgba[:, :3] = colors[idx]
+            g.visual = trimesh.visual.ColorVisuals(g, vertex_colors=rgba)
 
 
 def _world_geometry(loaded: trimesh.Scene) -> list[tuple[str, trimesh.Trimesh]]:
