@@ -1,6 +1,7 @@
 """Benchmark of the world: house generation, navigability maps, rendering, geodesics.
 
 ``python -m experiments.bench_world [--seeds 5] [--frames 60] [--out results/bench_world.json]``
+``python -m experiments.bench_world --scan`` (a scan-sized mesh: :mod:`experiments.bench_scan`)
 
 Prints a table and saves JSON with the config, code version and machine. Speeds compared
 with each other (lit vs flat shading, MSAA on vs off, FMM vs Dijkstra) are measured in the
@@ -208,7 +209,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--geodesic-queries", type=int, default=d.geodesic_queries)
     ap.add_argument("--seed", type=int, default=d.seed)
     ap.add_argument("--out", type=str, default=d.out)
-    a = ap.parse_args(argv)
+    ap.add_argument("--scan", action="store_true",
+                    help="benchmark a scan-sized mesh instead (experiments.bench_scan; its "
+                         "flags follow --scan)")
+    a, rest = ap.parse_known_args(argv)
+    if a.scan:
+        from experiments.bench_scan import main as bench_scan  # noqa: PLC0415
+
+        return bench_scan(rest)
+    if rest:
+        ap.error(f"unrecognized arguments: {' '.join(rest)}")
     cfg = BenchConfig(seeds=a.seeds, frames=a.frames, geodesic_queries=a.geodesic_queries,
                       seed=a.seed, out=a.out)
     result = {"provenance": provenance(asdict(cfg)),

@@ -77,6 +77,7 @@ class PointNavConfig:
     scenes_dir: str = ""                 # Habitat's SCENES_DIR
     content_scenes: list[str] = field(default_factory=lambda: ["*"])  # Habitat's CONTENT_SCENES
     scene_up: str = "y"                  # up axis of the dataset's scene files
+    max_triangles: int = 0               # decimate larger scene files (0: never)
     out: str = ""
     fresh: bool = False
 
@@ -157,6 +158,9 @@ def parse(argv: list[str] | None) -> PointNavConfig:
                    help="comma-separated scene names to keep (Habitat's CONTENT_SCENES), * = all")
     p.add_argument("--scene-up", default="y", choices=("x", "y", "z", "-x", "-y", "-z"),
                    help="up axis of the dataset's scene files (Habitat's scans: y)")
+    p.add_argument("--max-triangles", type=int, default=0, metavar="N",
+                   help="decimate scene files of more than N triangles to about N (scans "
+                        "too slow to render; 0 = never); see experiments.bench_world --scan")
     p.add_argument("--out", default=None, help="default results/pointnav/<mappers>")
     p.add_argument("--fresh", action="store_true", help="ignore episodes recorded earlier")
     a = p.parse_args(argv)
@@ -185,7 +189,7 @@ def parse(argv: list[str] | None) -> PointNavConfig:
                          ppo_deterministic=a.ppo_deterministic, precision=a.precision,
                          checkpoints=dict(kv.split("=", 1) for kv in a.checkpoint))
     if a.episodes:
-        cfg.episodes, cfg.scene_up = a.episodes, a.scene_up
+        cfg.episodes, cfg.scene_up, cfg.max_triangles = a.episodes, a.scene_up, a.max_triangles
         cfg.scenes_dir = a.scenes_dir or ""
         cfg.content_scenes = [c.strip() for c in a.content_scenes.split(",") if c.strip()]
     elif a.scenes_dir or a.content_scenes != "*":
@@ -318,6 +322,8 @@ def main(argv: list[str] | None = None) -> int:
                   "odometry_noise": cfg.odometry_noise, "allow_sliding": cfg.sliding}
     if scene_frame != "world":
         env_kwargs.update(scene_frame=scene_frame, scene_up=cfg.scene_up)
+    if cfg.max_triangles:
+        env_kwargs["max_triangles"] = cfg.max_triangles
     spec = RunSpec(env_kwargs, cfg.checkpoints, cfg.seed, cfg.max_steps,
                    str(out / "videos") if cfg.video else None,
                    navigator={**cfg.nav, "local_goal_distance": cfg.local_goal_distance,

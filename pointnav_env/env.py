@@ -73,6 +73,7 @@ class IndoPointNavEnv(gym.Env):
     (scene files read in their own frame, Y up, repaired: Habitat datasets) or "world"
     (up axis guessed, floor shifted to z = 0); default: what the episode file says, else
     "world"; scene_up: a scene file's up axis for the "habitat" frame (default "y");
+    max_triangles: decimate scene files larger than this (scans; default: never);
     image_size: int or (height, width) (default 128); hfov_deg; sensors;
     agent_radius, agent_height, camera_height, forward_step, turn_angle_deg,
     success_distance; allow_sliding; actuation_noise, odometry_noise (multipliers of the
@@ -101,7 +102,8 @@ class IndoPointNavEnv(gym.Env):
                  actuation_noise: float = 0.0, odometry_noise: float = 0.0,
                  scenes_dir: str | Path | None = None,
                  content_scenes: Sequence[str] = (ALL_SCENES,),
-                 scene_frame: str | None = None, scene_up: str = "y") -> None:
+                 scene_frame: str | None = None, scene_up: str = "y",
+                 max_triangles: int | None = None) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"unknown render_mode {render_mode!r}; valid: "
                              f"{self.metadata['render_modes']} or None")
@@ -113,8 +115,9 @@ class IndoPointNavEnv(gym.Env):
         frame = scene_frame or file_frame
         if frame not in ("habitat", "world"):
             raise ValueError(f"unknown scene_frame {frame!r}; valid: habitat, world")
-        files = (SceneFileOptions(up=scene_up, keep_frame=True, repair=HABITAT_FILES.repair)
-                 if frame == "habitat" else SceneFileOptions())
+        files = (SceneFileOptions(up=scene_up, keep_frame=True, repair=HABITAT_FILES.repair,
+                                  max_triangles=max_triangles)
+                 if frame == "habitat" else SceneFileOptions(max_triangles=max_triangles))
         self.config = SimConfig(width=int(w), height=int(h), hfov_deg=hfov_deg,
                                 agent_radius=agent_radius, agent_height=agent_height,
                                 camera_height=camera_height, forward_step=forward_step,

@@ -12,6 +12,7 @@ maps are cut from.
 
 from __future__ import annotations
 
+import dataclasses
 from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
@@ -57,6 +58,7 @@ class SceneFileOptions:
     up: str = "auto"
     keep_frame: bool = False
     repair: bool = False
+    max_triangles: int | None = None  # decimate larger files to about this many
 
 
 HABITAT_FILES = SceneFileOptions(up="y", keep_frame=True, repair=True)
@@ -85,7 +87,7 @@ def load_scene(scene_id: str, catalog="auto", up: str = "auto",
         return generate_house(seed, catalog=cat)
     opts = files or SceneFileOptions(up=up)
     return load_scene_file(scene_id, up=opts.up, keep_frame=opts.keep_frame,
-                           repair=opts.repair)
+                           repair=opts.repair, max_triangles=opts.max_triangles)
 
 
 @dataclass
@@ -192,8 +194,7 @@ class BundleCache:
         scene = self.scene(scene_id)
         storey = None if z is None else storey_index(scene.storey_heights, z)
         is_file = not scene_id.startswith(HOUSE_PREFIX)
-        params = ({"up": self.files.up, "keep_frame": self.files.keep_frame,
-                   "repair": self.files.repair} if is_file else None)
+        params = (dataclasses.asdict(self.files) if is_file else None)
         bundle = bundle_from_scene(scene_id, scene, self.agent_radius, self.agent_height,
                                    storey, cache_params=params)
         self.put(bundle)

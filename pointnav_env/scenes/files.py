@@ -100,7 +100,8 @@ def _visual_parts(mesh: trimesh.Trimesh, name: str
 
 
 def load_scene_file(path: str | Path, up: UpAxis | str = "auto", scale: float = 1.0,
-                    keep_frame: bool = False, repair: bool = False) -> Scene:
+                    keep_frame: bool = False, repair: bool = False,
+                    max_triangles: int | None = None) -> Scene:
     """Load a mesh file as a :class:`Scene`.
 
     Args:
@@ -113,6 +114,11 @@ def load_scene_file(path: str | Path, up: UpAxis | str = "auto", scale: float = 
         repair: make triangle winding consistent per surface (scans; see
             :mod:`pointnav_env.scenes.repair`); how many faces changed is recorded in
             ``metadata.params["repaired_faces"]``.
+        max_triangles: decimate a larger file to about this many triangles (quadric edge
+            collapse, fast-simplification through trimesh; every part in proportion;
+            vertex colours carried over from the nearest original vertex, textures
+            replaced by their mean colour). For scan-sized meshes whose rendering is too
+            slow (``experiments.bench_world --scan``).
 
     Raises:
         SceneFileError: missing, unsupported, unreadable or empty file, or no floor.
@@ -136,6 +142,9 @@ def load_scene_file(path: str | Path, up: UpAxis | str = "auto", scale: float = 
         raise SceneFileError(f"scene file {str(p)!r} holds no triangles")
     if p.suffix.lower() == ".obj":
         _apply_obj_vertex_colors(p, meshes)
+    total = sum(len(g.faces) for _, g in meshes)
+    if max_triangles is not None and total > max_triangles:
+        meshes = [(name, _decimated(g, max_triangles / total)) for name, g in meshes]
     repaired = sum(repair_winding(g) for _, g in meshes) if repair else 0
     combined = trimesh.util.concatenate([trimesh.Trimesh(g.vertices, g.faces, process=False)
                                          for _, g in meshes])
@@ -160,11 +169,41 @@ def load_scene_file(path: str | Path, up: UpAxis | str = "auto", scale: float = 
                                    source=f"file:{p.name}"))
     meta = SceneMetadata(source=f"file:{p.resolve()}", params={
         "up": up_axis, "up_requested": up, "scale": scale, "floor_offset": float(floor_z),
-        "keep_frame": keep_frame, "repaired_faces": repaired})
+        "keep_frame": keep_frame, "repaired_faces": repaired, "file_triangles": total,
+        "triangles": int(sum(len(g.faces) for _, g in meshes))})
     main_floor = float(floor_z) if keep_frame else 0.0
     combined.apply_transform(shift)
     return Scene(objects, meta, floor_z=main_floor, lit=False,
                  storeys=find_storeys(combined, main_floor))
+
+
+def _decimated(g: trimesh.Trimesh, keep: float) -> trimesh.Trimesh:
+    """``g`` decimated to about ``keep`` of its faces (at least 4), its albedo per vertex
+    taken from the nearest original vertex (a texture becomes its mean colour)."""
+    from scipy.spatial import cKDTree  # noqa: PLC0415
+
+    target = max(4, int(round(len(g.faces) * keep)))
+    if target >= len(g.faces):
+        return g
+    albedo, texture, uv = _visual_parts(g, "part")
+    if texture is not None:
+        albedo = _textured_albedo(albedo, texture, uv)
+    small = trimesh.Trimesh(g.vertices, g.faces, process=False).simplify_quadric_decimation(
+        face_count=target)
+    _, idx = cKDTree(np.asarray(g.vertices)).query(np.asarray(small.vertices))
+    small.visual = trimesh.visual.ColorVisuals(small, vertex_colors=albedo[idx])
+    return small
+
+
+def _textured_albedo(albedo: np.ndarray, texture: Texture, uv: np.ndarray) -> np.ndarray:
+    """(N, 4) uint8: the vertex albedo times the texture sampled at each vertex's UV."""
+    img = texture.image[..., :3]
+    h, w = img.shape[:2]
+    cols = np.clip((np.mod(uv[:, 0], 1.0) * w).astype(int), 0, w - 1)
+    rows = np.clip((np.mod(uv[:, 1], 1.0) * h).astype(int), 0, h - 1)
+    out = albedo.copy()
+    out[:, :3] = (albedo[:, :3].astype(np.float64) * img[rows, cols] / 255.0).astype(np.uint8)
+    return out
 
 
 def _obj_vertex_colors(path: Path) -> tuple[np.ndarray, np.ndarray] | None:
