@@ -8,7 +8,8 @@ The scan is the first ``val`` scene of :mod:`pointnav_env.scan_dataset` (two sto
 flipped triangles), each triangle subdivided ``--subdivide`` times (x4 each: 35 k -> 560 k
 triangles at 2, 2.2 M at 3), written as a Y-up ``.glb`` and read as a Habitat scene (file
 frame kept, winding repaired). The same poses are rendered on the original scan, the
-subdivided one and its decimation (``--decimate`` triangles), interleaved in one run, and
+subdivided one and its decimation (``--decimate`` triangles), in alternating blocks in one
+run (one GL context re-uploads a scene's geometry when the scene changes), and
 the shortest-path follower plays the same episodes on each. Prints a table and saves JSON
 with the config, code version and machine.
 """
@@ -16,6 +17,7 @@ with the config, code version and machine.
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import sys
 import tempfile
@@ -94,6 +96,7 @@ def run(subdivide: int = 2, decimate: int = 150_000, frames: int = 60, episodes:
                 f"scan-sized decimated to {decimate}": (big, decimate)}
     rows, scenes, renderers = {}, {}, {}
     for name, (path, limit) in variants.items():
+        gc.collect()
         rss0, t0 = _rss_mb(), time.perf_counter()
         scene = load_scene_file(path, up="y", keep_frame=True, repair=True, max_triangles=limit)
         load_s = time.perf_counter() - t0
@@ -109,12 +112,17 @@ def run(subdivide: int = 2, decimate: int = 150_000, frames: int = 60, episodes:
     poses = [(*nav.sample_navigable_point(rng), float(rng.uniform(-np.pi, np.pi)))
              for _ in range(frames)]
     times: dict[str, list[float]] = {n: [] for n in variants}
-    for name, r in renderers.items():  # upload and warm up
-        r.render(*poses[0], floor_z=scenes[name][1].floor_z)
-    for x, y, yaw in tqdm(poses, desc="frames", dynamic_ncols=True):
-        for name, r in renderers.items():  # interleaved: ratios hold on a noisy machine
+    half = [poses[: frames // 2], poses[frames // 2:]]
+    # in blocks, two rounds: switching scenes on the process's one GL context re-uploads the
+    # geometry, so each block starts with an untimed frame
+    for block in tqdm([(n, h) for h in half for n in variants], desc="render blocks",
+                      dynamic_ncols=True):
+        name, block_poses = block
+        r, floor = renderers[name], scenes[name][1].floor_z
+        r.render(*block_poses[0], floor_z=floor)
+        for x, y, yaw in block_poses:
             t0 = time.perf_counter()
-            r.render(x, y, yaw, floor_z=scenes[name][1].floor_z)
+            r.render(x, y, yaw, floor_z=floor)
             times[name].append(time.perf_counter() - t0)
     for name, (path, limit) in variants.items():
         rows[name]["render_ms_128"] = 1000 * float(np.median(times[name]))
