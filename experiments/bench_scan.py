@@ -65,9 +65,13 @@ def _follower_spl(scene_path: str, episodes, max_triangles: int | None) -> dict[
     eps = [dataclasses.replace(e, scene_id=scene_path) for e in episodes]
     env = gym.make("IndoPointNav-v0", episodes=eps, scene_frame="habitat", sensors=("rgb",),
                    max_triangles=max_triangles, disable_env_checker=True)
-    spl, success = [], []
+    spl, success, errors = [], [], []
     for k in range(len(eps)):
-        env.reset(seed=k) if k == 0 else env.reset()
+        try:
+            env.reset(seed=k, options={"episode": eps[k]})
+        except ValueError as e:  # the mesh changed the navigable floor: count it, go on
+            errors.append(str(e))
+            continue
         follower, done = ShortestPathFollower(env.unwrapped), False
         while not done:
             _, _, term, trunc, info = env.step(follower.act())
@@ -75,7 +79,9 @@ def _follower_spl(scene_path: str, episodes, max_triangles: int | None) -> dict[
         spl.append(info["spl"])
         success.append(info["success"])
     env.close()
-    return {"follower_spl": float(np.mean(spl)), "follower_success": float(np.mean(success))}
+    return {"follower_spl": float(np.sum(spl) / len(eps)),
+            "follower_success": float(np.sum(success) / len(eps)),
+            "follower_errors": len(errors), "follower_error_messages": errors}
 
 
 def run(subdivide: int = 2, decimate: int = 150_000, frames: int = 60, episodes: int = 6,
