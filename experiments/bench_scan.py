@@ -1,5 +1,6 @@
 """Benchmark of a scan-sized mesh: load time, memory, maps and ms per frame at 128 px, and
-what decimation does to speed and to the follower's SPL.
+what drawing it decimated does to speed and to the pictures (depth error against the full
+mesh), with the follower's SPL as a check that the task is unchanged.
 
     python -m experiments.bench_world --scan [--subdivide 2] [--decimate 150000]
     python -m experiments.bench_scan          (the same)
@@ -8,9 +9,10 @@ The scan is the first ``val`` scene of :mod:`pointnav_env.scan_dataset` (two sto
 flipped triangles), each triangle subdivided ``--subdivide`` times (x4 each: 35 k -> 560 k
 triangles at 2, 2.2 M at 3), written as a Y-up ``.glb`` and read as a Habitat scene (file
 frame kept, winding repaired). The same poses are rendered on the original scan, the
-subdivided one and its decimation (``--decimate`` triangles), in alternating blocks in one
-run (one GL context re-uploads a scene's geometry when the scene changes), and
-the shortest-path follower plays the same episodes on each. Prints a table and saves JSON
+subdivided one and its decimation (``--decimate`` triangles, drawn only: maps and collisions
+keep the full mesh), in alternating blocks in one run (one GL context re-uploads a scene's
+geometry when the scene changes); the decimated frames' depth is compared with the full
+mesh's, and the shortest-path follower plays the same episodes on each. Prints a table and saves JSON
 with the config, code version and machine.
 """
 
@@ -52,6 +54,16 @@ def subdivided_scan(src: Path, dst: Path, times: int) -> int:
         out.add_geometry(m, node_name=name, geom_name=name)
     dst.write_bytes(out.export(file_type="glb"))
     return int(sum(len(g.faces) for g in out.geometry.values()))
+
+
+def depth_error(depth: np.ndarray, reference: np.ndarray) -> dict[str, float]:
+    """How far depth frames (N, H, W) metres lie from reference frames of the same poses:
+    the mean absolute difference (m) and the share of pixels more than 5 cm off, over
+    pixels where either frame sees something (0 = nothing hit)."""
+    seen = (depth > 0) | (reference > 0)
+    diff = np.abs(depth - reference)[seen]
+    return {"depth_mae_m": float(diff.mean()) if diff.size else 0.0,
+            "depth_off_5cm": float((diff > 0.05).mean()) if diff.size else 0.0}
 
 
 def _follower_spl(scene_path: str, episodes, max_triangles: int | None) -> dict[str, float]:
@@ -110,7 +122,8 @@ def run(subdivide: int = 2, decimate: int = 150_000, frames: int = 60, episodes:
         bundle = bundle_from_scene(str(path), scene)
         maps_s = time.perf_counter() - t0
         scenes[name] = (scene, bundle)
-        rows[name] = {"file_mb": path.stat().st_size / 1e6, "triangles": scene.num_triangles,
+        rows[name] = {"file_mb": path.stat().st_size / 1e6,
+                      "triangles": scene.drawn().num_triangles,
                       "load_s": load_s, "maps_s": maps_s, "rss_added_mb": _rss_mb() - rss0}
         renderers[name] = Renderer(128, 128, scene=scene)
     rng = np.random.default_rng(seed)
@@ -118,6 +131,7 @@ def run(subdivide: int = 2, decimate: int = 150_000, frames: int = 60, episodes:
     poses = [(*nav.sample_navigable_point(rng), float(rng.uniform(-np.pi, np.pi)))
              for _ in range(frames)]
     times: dict[str, list[float]] = {n: [] for n in variants}
+    depths: dict[str, list[np.ndarray]] = {n: [] for n in variants}
     half = [poses[: frames // 2], poses[frames // 2:]]
     # in blocks, two rounds: switching scenes on the process's one GL context re-uploads the
     # geometry, so each block starts with an untimed frame
@@ -128,10 +142,13 @@ def run(subdivide: int = 2, decimate: int = 150_000, frames: int = 60, episodes:
         r.render(*block_poses[0], floor_z=floor)
         for x, y, yaw in block_poses:
             t0 = time.perf_counter()
-            r.render(x, y, yaw, floor_z=floor)
+            _, depth = r.render(x, y, yaw, floor_z=floor)
             times[name].append(time.perf_counter() - t0)
+            depths[name].append(depth)
+    full = np.stack(depths["scan-sized"])
     for name, (path, limit) in variants.items():
         rows[name]["render_ms_128"] = 1000 * float(np.median(times[name]))
+        rows[name].update(depth_error(np.stack(depths[name]), full))
         rows[name].update(_follower_spl(str(path), eps, limit))
     result = {"rows": rows, "episodes": len(eps), "frames": frames,
               "provenance": provenance({"subdivide": subdivide, "decimate": decimate,
@@ -143,7 +160,7 @@ def run(subdivide: int = 2, decimate: int = 150_000, frames: int = 60, episodes:
 
 def _print(rows: dict[str, dict]) -> None:
     cols = ["triangles", "file_mb", "load_s", "maps_s", "rss_added_mb", "render_ms_128",
-            "follower_success", "follower_spl"]
+            "depth_mae_m", "depth_off_5cm", "follower_success", "follower_spl"]
     print("| mesh | " + " | ".join(cols) + " |\n|" + " --- |" * (len(cols) + 1))
     for name, r in rows.items():
         cells = [f"{r[c]:.0f}" if c == "triangles" else f"{r[c]:.3g}" for c in cols]

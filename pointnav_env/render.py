@@ -263,7 +263,7 @@ class Renderer:
         if self._scene is None:
             raise RuntimeError("no scene set; call set_scene(scene) first")
         if self._pr is None:
-            self._pr, self._chunks = _build_pyrender_scene(self._scene)
+            self._pr, self._chunks = _build_pyrender_scene(self._scene.drawn())
             self._chunk_boxes = np.array([b for _, b in self._chunks])
             yfov = 2 * math.atan(math.tan(self.hfov / 2) * self.height / self.width)
             cam = pyrender.PerspectiveCamera(yfov=yfov, znear=self.znear, zfar=self.zfar,

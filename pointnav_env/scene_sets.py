@@ -58,7 +58,7 @@ class SceneFileOptions:
     up: str = "auto"
     keep_frame: bool = False
     repair: bool = False
-    max_triangles: int | None = None  # decimate larger files to about this many
+    max_triangles: int | None = None  # draw larger files decimated to about this many
 
 
 HABITAT_FILES = SceneFileOptions(up="y", keep_frame=True, repair=True)
@@ -194,7 +194,9 @@ class BundleCache:
         scene = self.scene(scene_id)
         storey = None if z is None else storey_index(scene.storey_heights, z)
         is_file = not scene_id.startswith(HOUSE_PREFIX)
-        params = (dataclasses.asdict(self.files) if is_file else None)
+        # maps come from the full mesh: decimation for drawing does not change them
+        params = ({k: v for k, v in dataclasses.asdict(self.files).items()
+                   if k != "max_triangles"} if is_file else None)
         bundle = bundle_from_scene(scene_id, scene, self.agent_radius, self.agent_height,
                                    storey, cache_params=params)
         self.put(bundle)

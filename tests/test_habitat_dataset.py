@@ -216,3 +216,31 @@ def test_scene_files_render_their_own_colours(tmp_path):
     np.testing.assert_allclose(rgb[32, 32], (30, 30, 200), atol=2)
     rgb, _ = r.render(0, 2.5, -math.pi / 2)   # facing the box
     np.testing.assert_allclose(rgb[60, 32], (250, 200, 20), atol=2)
+
+
+def test_decimation_changes_the_drawing_not_the_task(tmp_path):
+    """A subdivided room with a pillar, read with ``max_triangles``: the renderer draws the
+    decimated mesh (few triangles, depth still on the flat walls), while navigability is
+    the full mesh's, cell for cell."""
+    from pointnav_env.render import Renderer
+    from pointnav_env.scene_sets import bundle_from_scene
+    from pointnav_env.scenes.files import load_scene_file
+
+    room = trimesh.creation.box((6, 6, 2.5))
+    room.apply_translation((0, 0, 1.25))
+    room.invert()
+    pillar = trimesh.creation.box((0.4, 0.4, 2.5))
+    pillar.apply_translation((1.5, 0, 1.25))
+    mesh = trimesh.util.concatenate([room, pillar]).subdivide().subdivide().subdivide()
+    mesh.export(tmp_path / "room.ply")
+    full = load_scene_file(tmp_path / "room.ply", up="z")
+    light = load_scene_file(tmp_path / "room.ply", up="z", max_triangles=200)
+    assert light.num_triangles == full.num_triangles == len(mesh.faces) == 24 * 64
+    assert light.drawn().num_triangles <= 300 and full.drawn() is full
+    nav_full = bundle_from_scene("full", full).navmap
+    nav_light = bundle_from_scene("light", light).navmap
+    np.testing.assert_array_equal(nav_full.navigable, nav_light.navigable)
+    _, d_full = Renderer(64, 64, scene=full).render(0, 0, 0)
+    _, d_light = Renderer(64, 64, scene=light).render(0, 0, 0)
+    assert d_full[32, 32] == pytest.approx(1.3, abs=0.02)   # the pillar's face 1.3 m ahead
+    assert np.median(np.abs(d_light - d_full)) < 0.02

@@ -114,11 +114,12 @@ def load_scene_file(path: str | Path, up: UpAxis | str = "auto", scale: float = 
         repair: make triangle winding consistent per surface (scans; see
             :mod:`pointnav_env.scenes.repair`); how many faces changed is recorded in
             ``metadata.params["repaired_faces"]``.
-        max_triangles: decimate a larger file to about this many triangles (quadric edge
-            collapse, fast-simplification through trimesh; every part in proportion;
+        max_triangles: draw a larger file decimated to about this many triangles (quadric
+            edge collapse, fast-simplification through trimesh; every part in proportion;
             vertex colours carried over from the nearest original vertex, textures
-            replaced by their mean colour). For scan-sized meshes whose rendering is too
-            slow (``experiments.bench_world --scan``).
+            replaced by their mean colour) as ``Scene.render_objects``. Navigability,
+            collisions and maps keep the full mesh. For scan-sized meshes whose rendering
+            is too slow (``experiments.bench_world --scan``).
 
     Raises:
         SceneFileError: missing, unsupported, unreadable or empty file, or no floor.
@@ -143,8 +144,9 @@ def load_scene_file(path: str | Path, up: UpAxis | str = "auto", scale: float = 
     if p.suffix.lower() == ".obj":
         _apply_obj_vertex_colors(p, meshes)
     total = sum(len(g.faces) for _, g in meshes)
+    drawn = None
     if max_triangles is not None and total > max_triangles:
-        meshes = [(name, _decimated(g, max_triangles / total)) for name, g in meshes]
+        drawn = [(name, _decimated(g, max_triangles / total)) for name, g in meshes]
     repaired = sum(repair_winding(g) for _, g in meshes) if repair else 0
     combined = trimesh.util.concatenate([trimesh.Trimesh(g.vertices, g.faces, process=False)
                                          for _, g in meshes])
@@ -159,22 +161,31 @@ def load_scene_file(path: str | Path, up: UpAxis | str = "auto", scale: float = 
     shift = np.eye(4)
     if not keep_frame:
         shift[2, 3] = -floor_z
+    objects = _scene_objects(meshes, shift @ rot, p.name)
+    render_objects = None if drawn is None else _scene_objects(drawn, shift @ rot, p.name)
+    meta = SceneMetadata(source=f"file:{p.resolve()}", params={
+        "up": up_axis, "up_requested": up, "scale": scale, "floor_offset": float(floor_z),
+        "keep_frame": keep_frame, "repaired_faces": repaired, "file_triangles": total,
+        "triangles": total, "drawn_triangles": int(sum(len(g.faces) for _, g in
+                                                       (drawn or meshes)))})
+    main_floor = float(floor_z) if keep_frame else 0.0
+    combined.apply_transform(shift)
+    return Scene(objects, meta, floor_z=main_floor, lit=False,
+                 storeys=find_storeys(combined, main_floor), render_objects=render_objects)
+
+
+def _scene_objects(meshes: list[tuple[str, trimesh.Trimesh]], transform: np.ndarray,
+                   file_name: str) -> list[SceneObject]:
+    """The file's parts as scene objects, moved by ``transform`` (4, 4) into the world."""
     objects = []
     for k, (name, g) in enumerate(meshes):
         color, tex, uv = _visual_parts(g, name)
         m = trimesh.Trimesh(g.vertices, g.faces, process=False)
-        m.apply_transform(shift @ rot)
+        m.apply_transform(transform)
         m.visual.vertex_colors = color
         objects.append(SceneObject(f"{k:03d}_{name}", _category(name), m, texture=tex, uv=uv,
-                                   source=f"file:{p.name}"))
-    meta = SceneMetadata(source=f"file:{p.resolve()}", params={
-        "up": up_axis, "up_requested": up, "scale": scale, "floor_offset": float(floor_z),
-        "keep_frame": keep_frame, "repaired_faces": repaired, "file_triangles": total,
-        "triangles": int(sum(len(g.faces) for _, g in meshes))})
-    main_floor = float(floor_z) if keep_frame else 0.0
-    combined.apply_transform(shift)
-    return Scene(objects, meta, floor_z=main_floor, lit=False,
-                 storeys=find_storeys(combined, main_floor))
+                                   source=f"file:{file_name}"))
+    return objects
 
 
 def _decimated(g: trimesh.Trimesh, keep: float) -> trimesh.Trimesh:

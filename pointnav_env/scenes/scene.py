@@ -6,6 +6,8 @@ Everything is in the world frame of :mod:`pointnav_env.conventions` (Z up, metre
 
 from __future__ import annotations
 
+import dataclasses
+
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -161,6 +163,9 @@ class Scene:
             their colours and textures already, as Habitat renders them: unlit).
         storeys: floor heights (m, ascending) of every storey, ``floor_z`` among them;
             empty means one storey at ``floor_z``.
+        render_objects: lighter geometry drawn in place of ``objects`` (a decimated scan);
+            ``None`` draws ``objects``. Navigability, collisions and every map are built
+            from ``objects``, so a simplified mesh changes the pictures, never the task.
     """
 
     objects: list[SceneObject]
@@ -172,6 +177,7 @@ class Scene:
     doorways: list[Doorway] = field(default_factory=list)
     lit: bool = True
     storeys: tuple[float, ...] = ()
+    render_objects: list[SceneObject] | None = None
 
     def __post_init__(self) -> None:
         names = [o.name for o in self.objects]
@@ -186,6 +192,13 @@ class Scene:
             raise ValueError("scene has no objects")
         b = np.array([o.mesh.bounds for o in self.objects])
         return np.stack([b[:, 0].min(axis=0), b[:, 1].max(axis=0)])
+
+    def drawn(self) -> Scene:
+        """The scene as the renderer draws it: ``render_objects`` in place of ``objects``
+        when the scene has them, else the scene itself."""
+        if self.render_objects is None:
+            return self
+        return dataclasses.replace(self, objects=self.render_objects, render_objects=None)
 
     @property
     def storey_heights(self) -> tuple[float, ...]:
