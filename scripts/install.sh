@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Installs everything this project needs on a fresh Debian/Ubuntu machine (as root, or with
-# sudo available): Mesa's headless EGL, the Sweet Home 3D furniture catalog, and, in a
+# sudo available): Mesa's headless EGL, the Sweet Home 3D furniture and texture catalogs, and, in a
 # virtual environment .venv/ in the repo root (made with the system Python, so PEP 668's
 # "externally-managed-environment" never applies), the CPU build of PyTorch and the package
 # itself in editable mode with its test extras. Rerunning reuses .venv/ and finishes fast.
@@ -72,6 +72,26 @@ else
   "$PY" -m venv --clear "$VENV"
 fi
 if ! "$VPY" -m pip --version >/dev/null 2>&1; then "$VPY" -m ensurepip -q; fi
+
+# Sweet Home 3D's photographic textures (world v2's floors and walls) live in the jar of the
+# Debian package sweethome3d: the .deb is downloaded and only the jar extracted (no Java).
+JAR="$VENV/share/sweethome3d/sweethome3d.jar"
+if [ ! -f /usr/share/sweethome3d/sweethome3d.jar ] && [ ! -f "$JAR" ]; then
+  echo "[install] Sweet Home 3D texture catalog (jar from the sweethome3d .deb)"
+  tmp=$(mktemp -d)
+  if ! (cd "$tmp" && apt-get download sweethome3d >/dev/null 2>&1); then
+    $SUDO apt-get update -qq || true
+    (cd "$tmp" && apt-get download sweethome3d >/dev/null 2>&1) || true
+  fi
+  if ls "$tmp"/sweethome3d_*.deb >/dev/null 2>&1 && dpkg-deb -x "$tmp"/sweethome3d_*.deb "$tmp/x"; then
+    mkdir -p "$(dirname "$JAR")"
+    cp "$tmp/x/usr/share/sweethome3d/sweethome3d.jar" "$JAR"
+  else
+    echo "[install] warning: could not get the sweethome3d package; world v2 houses use" \
+         "procedural textures instead of the photographs" >&2
+  fi
+  rm -rf "$tmp"
+fi
 
 if ! "$VPY" -c "import torch" >/dev/null 2>&1; then
   echo "[install] torch (CPU build)"

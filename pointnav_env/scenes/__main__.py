@@ -1,4 +1,4 @@
-"""Picture of a house: ``python -m pointnav_env.scenes --seed 3 --out house.png``.
+"""Picture of a house: ``python -m pointnav_env.scenes --seed 3 [--world v2] --out house.png``.
 
 Writes a top-down plan (rooms, walls, doors, furniture, navigable area) and egocentric
 views of a procedural house, or of a scene file with ``--file``.
@@ -22,6 +22,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m pointnav_env.scenes", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seed", type=int, default=3, help="house seed (default 3)")
+    ap.add_argument("--world", default="v1", choices=("v1", "v2"), help="house generator version")
     ap.add_argument("--file", type=str, default=None, help="a scene file instead of a house")
     ap.add_argument("--up", type=str, default="auto", help="up axis of --file (auto, y, z, ...)")
     ap.add_argument("--out", type=str, default="house.png", help="PNG to write")
@@ -34,7 +35,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.file:
         scene = load_scene_file(args.file, up=args.up)
     else:
-        scene = generate_house(args.seed, catalog=open_catalog_or_none(args.catalog))
+        scene = generate_house(args.seed, catalog=open_catalog_or_none(args.catalog),
+                               world=args.world)
     t1 = time.perf_counter()
     navmap = NavMap.from_mesh(scene.combined_mesh(), floor_z=scene.floor_z)
     t2 = time.perf_counter()

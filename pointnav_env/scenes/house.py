@@ -113,12 +113,13 @@ def _wall_box(piece: WallPiece, a: float, b: float, z0: float, z1: float, pieces
             np.array([piece.const + t, b - max(sh_hi, 0), z1]))
 
 
-def _wall_mesh(lo, hi, piece: WallPiece, paint: dict, exterior_rgb, bottom: bool
-               ) -> tuple[trimesh.Trimesh, np.ndarray]:
-    """A closed wall box (so that top-down rays see its inside as solid), coloured per face
-    by the room it faces; faces toward the outside are left out."""
+def _wall_faces(lo, hi, piece: WallPiece, paint: dict, exterior_rgb, bottom: bool,
+                repeat: dict | None = None) -> list[tuple[str | None, trimesh.Trimesh, np.ndarray]]:
+    """The faces of a closed wall box (so that top-down rays see its inside as solid), each
+    coloured by the room it faces, as (room, mesh, uv) in face order; faces toward the
+    outside are left out. ``repeat``: metres per texture repeat by room (default 1.5)."""
     neg_face, pos_face = ("-y", "+y") if piece.axis == "x" else ("-x", "+x")
-    parts, uvs = [], []
+    out = []
     for face in ("-x", "+x", "-y", "+y", "-z", "+z"):
         if face == "-z" and not bottom:
             continue
@@ -128,35 +129,69 @@ def _wall_mesh(lo, hi, piece: WallPiece, paint: dict, exterior_rgb, bottom: bool
             continue  # faces the outside: nobody sees it, and the top closes the solid
         skip = tuple(f for f in ("-x", "+x", "-y", "+y", "-z", "+z") if f != face)
         v, f = box_faces(lo, hi, LIGHT_CELL, skip=skip)
-        rgb = paint.get(room, exterior_rgb)
-        m = colored_mesh(v, f, rgb)
-        parts.append(m)
-        uvs.append(planar_uv(v, m.face_normals[np.arange(len(v)) // 3], 1.5))
-    mesh = trimesh.util.concatenate(parts)
-    return mesh, np.concatenate(uvs)
+        m = colored_mesh(v, f, paint.get(room, exterior_rgb))
+        out.append((room, m, planar_uv(v, m.face_normals[np.arange(len(v)) // 3],
+                                       (repeat or {}).get(room, 1.5))))
+    return out
+
+
+def _wall_mesh(lo, hi, piece: WallPiece, paint: dict, exterior_rgb, bottom: bool
+               ) -> tuple[trimesh.Trimesh, np.ndarray]:
+    """A closed wall box as one mesh (see :func:`_wall_faces`) and its UVs."""
+    parts = _wall_faces(lo, hi, piece, paint, exterior_rgb, bottom)
+    return (trimesh.util.concatenate([m for _, m, _ in parts]),
+            np.concatenate([uv for _, _, uv in parts]))
+
+
+def _add_wall_box(b: _Builder, name: str, category: str, lo, hi, piece: WallPiece, paint: dict,
+                  plaster: Texture, owner: str | None, looks: dict | None) -> None:
+    """One wall box as scene objects: a single object (v1), or, with ``looks`` (room ->
+    SurfaceMaterial of photographed walls, world v2), one object per room faced, so that
+    each room's side carries its own texture."""
+    if looks is None:
+        mesh, uv = _wall_mesh(lo, hi, piece, paint, (200, 200, 200), bottom=True)
+        b.add(SceneObject(name, category, mesh, texture=plaster, uv=uv, room=owner,
+                          blocks_view=True))
+        return
+    groups: dict[str | None, list] = {}
+    for room, m, uv in _wall_faces(lo, hi, piece, paint, (200, 200, 200), True,
+                                   {r: look.repeat_m for r, look in looks.items()}):
+        groups.setdefault(room, []).append((m, uv))
+    for k, (room, parts) in enumerate(groups.items()):
+        look = looks.get(room)
+        b.add(SceneObject(f"{name}_{k}", category,
+                          trimesh.util.concatenate([m for m, _ in parts]),
+                          texture=plaster if look is None else look.texture,
+                          uv=np.concatenate([uv for _, uv in parts]), room=room or owner,
+                          blocks_view=True))
 
 
 def _build_walls(b: _Builder, plan: FloorPlan, pieces: list[WallPiece], height: float,
                  door_h: float, paint: dict, plaster: Texture, trim_rgb, rng,
-                 window_prob: float) -> None:
+                 window_prob: float, openings: dict | None = None,
+                 looks: dict | None = None) -> None:
+    """Walls, lintels, door casings and windows. World v2 only: ``openings`` maps the
+    plan's wide openings (open-plan rooms, by door centre) to the height of the beam over
+    them (no casing); ``looks`` gives photographed rooms their wall texture."""
+    openings = openings or {}
     for k, piece in enumerate(pieces):
         solid, doors = cut_doors(piece, plan.doors)
         owner = piece.side_neg or piece.side_pos
         for j, (a, c) in enumerate(solid):
             lo, hi = _wall_box(piece, a, c, 0.0, height, pieces, abs(a - piece.lo) < 1e-6,
                                abs(c - piece.hi) < 1e-6)
-            mesh, uv = _wall_mesh(lo, hi, piece, paint, (200, 200, 200), bottom=True)
-            b.add(SceneObject(f"wall_{k}_{j}", "wall", mesh, texture=plaster, uv=uv, room=owner,
-                              blocks_view=True))
+            _add_wall_box(b, f"wall_{k}_{j}", "wall", lo, hi, piece, paint, plaster, owner, looks)
         for j, d in enumerate(doors):
             c = d.center[0] if piece.axis == "x" else d.center[1]
-            lo, hi = _wall_box(piece, c - d.width / 2, c + d.width / 2, door_h, height, pieces,
+            top = openings.get(d.center, door_h)
+            lo, hi = _wall_box(piece, c - d.width / 2, c + d.width / 2, top, height, pieces,
                                False, False)
-            mesh, uv = _wall_mesh(lo, hi, piece, paint, (200, 200, 200), bottom=True)
-            b.add(SceneObject(f"lintel_{k}_{j}", "door_frame", mesh, texture=plaster, uv=uv,
-                              room=owner, blocks_view=True))
-            b.add(SceneObject(f"door_trim_{k}_{j}", "door_frame",
-                              _door_trim(piece, c, d.width, door_h, trim_rgb), room=owner))
+            if hi[2] - lo[2] > 1e-3:
+                _add_wall_box(b, f"lintel_{k}_{j}", "door_frame", lo, hi, piece, paint, plaster,
+                              owner, looks)
+            if d.center not in openings:
+                b.add(SceneObject(f"door_trim_{k}_{j}", "door_frame",
+                                  _door_trim(piece, c, d.width, door_h, trim_rgb), room=owner))
         if piece.exterior and piece.length > 1.6 and rng.random() < window_prob:
             _add_window(b, piece, k, rng, solid, owner)
 
@@ -257,19 +292,34 @@ def _lights(rng, plan: FloorPlan, interior: dict, height: float, intensity) -> l
     return out
 
 
+WORLDS: tuple[str, ...] = ("v1", "v2")
+"""House generator versions: v1 (tidy rectangular rooms, kept bit for bit) and v2
+(:mod:`pointnav_env.scenes.house_v2`: open plans, door leaves, clutter, angled corners,
+photographed surfaces, lights by room)."""
+
+
 def generate_house(seed: int | np.random.Generator, params: HouseParams | None = None,
-                   catalog=None) -> Scene:
+                   catalog=None, world: str = "v1") -> Scene:
     """Build one procedural house.
 
     Args:
         seed: an int seed, or the `numpy.random.Generator` to draw from.
-        params: generator parameters (defaults: Gibson-like sizes).
+        params: generator parameters (defaults: Gibson-like sizes; v2's own defaults are
+            :data:`~pointnav_env.scenes.house_v2.V2_HOUSE`).
         catalog: an optional :class:`~pointnav_env.scenes.sweethome.SweetHomeCatalog`; its
             models furnish the house alongside the procedural library.
+        world: the generator version, one of :data:`WORLDS`.
 
     Returns a :class:`Scene` with rooms, doorways, lights and licence records filled in.
-    Raises :class:`~pointnav_env.scenes.floorplan.FloorPlanError` if ``params`` cannot be met.
+    Raises :class:`~pointnav_env.scenes.floorplan.FloorPlanError` if ``params`` cannot be met,
+    ValueError for an unknown ``world``.
     """
+    if world not in WORLDS:
+        raise ValueError(f"unknown world {world!r}; valid: {', '.join(WORLDS)}")
+    if world == "v2":
+        from pointnav_env.scenes.house_v2 import generate_house_v2  # noqa: PLC0415
+
+        return generate_house_v2(seed, params, catalog)
     p = params or HouseParams()
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     plan = generate_floor_plan(rng, p.plan)

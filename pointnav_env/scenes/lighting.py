@@ -52,7 +52,18 @@ def light_factors(scene: Scene, points: np.ndarray, normals: np.ndarray,
             e = e * rooms[light.room].contains(points[:, :2], margin=0.25)
         total += e[:, None] * np.asarray(light.color)[None, :]
     sky = SKY * np.clip(normals[:, 2], 0.0, None)
-    return scene.ambient + sky[:, None] + (1.0 - scene.ambient) * total
+    ambient = _ambient_at(scene, points) if scene.room_ambient else scene.ambient
+    return ambient + sky[:, None] + (1.0 - ambient) * total
+
+
+def _ambient_at(scene: Scene, points: np.ndarray) -> np.ndarray:
+    """(N, 1) ambient level at world points (N, 3): their room's ``room_ambient`` (a point
+    within 0.25 m of several rooms takes the last), else the scene's ``ambient``."""
+    out = np.full((len(points), 1), scene.ambient, np.float64)
+    for room in scene.rooms:
+        if room.name in scene.room_ambient:
+            out[room.contains(points[:, :2], margin=0.25)] = scene.room_ambient[room.name]
+    return out
 
 
 def baked_colors(scene: Scene, lights: list[Light] | None = None) -> list[np.ndarray]:

@@ -73,6 +73,13 @@ class FurnishParams:
     tries: int = 40
     catalog_prob: float = 0.5
     catalog_libraries: tuple[str, ...] | None = None
+    # world v2 (all off in v1): chairs pulled out (m) and turned (deg, +-) from their
+    # table; floor clutter (items per m^2, times messy_factor in a messy room)
+    chair_pullout: tuple[float, float] = (0.0, 0.0)
+    chair_turn_deg: float = 0.0
+    clutter_per_m2: float = 0.0
+    messy_room_prob: float = 0.0
+    messy_factor: float = 3.0
 
 
 @dataclass
@@ -139,9 +146,13 @@ def _reachable(g: _RoomGrid, blocked: np.ndarray, p: FurnishParams) -> bool:
 
 
 def _footprint(model: FurnitureModel, yaw: float) -> tuple[float, float]:
-    """Axis-aligned extents (x, y) of a model rotated by a multiple of 90 deg."""
-    quarter = int(round(yaw / (math.pi / 2))) % 2
-    return (model.depth, model.width) if quarter else (model.width, model.depth)
+    """Axis-aligned extents (x, y) of a model's footprint rotated by ``yaw`` (rad)."""
+    quarter = yaw / (math.pi / 2)
+    if abs(quarter - round(quarter)) < 1e-9:  # multiples of 90 deg: exact
+        return (model.depth, model.width) if int(round(quarter)) % 2 else (model.width,
+                                                                            model.depth)
+    c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
+    return c * model.width + s * model.depth, s * model.width + c * model.depth
 
 
 def _wall_pose(rng, room: Room, model: FurnitureModel, p: FurnishParams, corner: bool
@@ -242,6 +253,8 @@ def _place_set(rng, g: _RoomGrid, src: _Source, kind: str, p: FurnishParams):
         if pose is None:
             continue
         chairs = _chairs_around(table, chair, pose, n_chairs, kind == "desk_set")
+        if p.chair_pullout[1] > 0 or p.chair_turn_deg > 0:
+            chairs = _pulled_out(rng, chairs, pose, p)
         new = _fits(g, table, pose, p, chairs)
         if new is not None:
             g.blocked = new
@@ -270,14 +283,72 @@ def _chairs_around(table: FurnitureModel, chair: FurnitureModel, pose, n: int, d
     return out
 
 
+def _pulled_out(rng, chairs, table_pose, p: FurnishParams):
+    """Chairs moved away from the table centre by a drawn ``chair_pullout`` and turned by
+    up to +-``chair_turn_deg``, each on its own draw."""
+    tx, ty, _ = table_pose
+    out = []
+    for chair, (x, y, yaw) in chairs:
+        d = np.array([x - tx, y - ty])
+        d = d / (np.linalg.norm(d) + 1e-9) * rng.uniform(*p.chair_pullout)
+        turn = math.radians(rng.uniform(-p.chair_turn_deg, p.chair_turn_deg))
+        out.append((chair, (x + float(d[0]), y + float(d[1]), yaw + turn)))
+    return out
+
+
+def _block_polygons(g: _RoomGrid, polygons) -> None:
+    """Mark cells under world-frame polygons (K, 2) metres as blocked."""
+    for poly in polygons:
+        px = np.column_stack([(np.asarray(poly)[:, 0] - g.room.x0) / CELL,
+                              (g.room.y1 - np.asarray(poly)[:, 1]) / CELL])
+        mask = np.zeros(g.blocked.shape, np.uint8)
+        cv2.fillPoly(mask, [np.round(px).astype(np.int32)], 1)
+        g.blocked |= mask.astype(bool)
+
+
+def _clutter_pose(rng, room: Room, model: FurnitureModel, p: FurnishParams):
+    """Anywhere in the room, at any heading."""
+    yaw = float(rng.uniform(-math.pi, math.pi))
+    ex, ey = _footprint(model, yaw)
+    if room.x1 - room.x0 < ex + 2 * p.gap or room.y1 - room.y0 < ey + 2 * p.gap:
+        return None
+    return (float(rng.uniform(room.x0 + ex / 2 + p.gap, room.x1 - ex / 2 - p.gap)),
+            float(rng.uniform(room.y0 + ey / 2 + p.gap, room.y1 - ey / 2 - p.gap)), yaw)
+
+
+def _place_clutter(rng, g: _RoomGrid, p: FurnishParams) -> tuple[list, int]:
+    """Clutter items for the room (Poisson, ``clutter_per_m2`` x area, more when messy).
+    Returns the placed (model, pose) pairs and how many did not fit."""
+    from pointnav_env.scenes.furniture.clutter import make_clutter  # noqa: PLC0415
+
+    rate = p.clutter_per_m2 * (p.messy_factor if rng.random() < p.messy_room_prob else 1.0)
+    placed, missed = [], 0
+    for _ in range(int(rng.poisson(rate * g.room.area))):
+        model = make_clutter(rng)
+        for _ in range(p.tries // 4):
+            pose = _clutter_pose(rng, g.room, model, p)
+            new = _fits(g, model, pose, p)
+            if new is not None:
+                g.blocked = new
+                placed.append((model, pose))
+                break
+        else:
+            missed += 1
+    return placed, missed
+
+
 def furnish_room(rng: np.random.Generator, room: Room, doorways: list[Doorway],
-                 p: FurnishParams, catalog=None, has_kitchen: bool = True
-                 ) -> tuple[list[SceneObject], list[LicenseRecord], list[str]]:
-    """Furnish one room following :data:`RECIPES`.
+                 p: FurnishParams, catalog=None, has_kitchen: bool = True,
+                 obstacles=()) -> tuple[list[SceneObject], list[LicenseRecord], list[str]]:
+    """Furnish one room following :data:`RECIPES` (then clutter, when ``p`` asks for it).
+
+    ``obstacles``: world-frame polygons (K, 2) metres already standing in the room (world
+    v2's cut corners and door leaves); nothing is placed on them.
 
     Returns the placed objects (world frame), the licence records of catalog models used,
     and the categories that did not fit (reported in the scene metadata, never silent)."""
     g = _grid(room, doorways, p)
+    _block_polygons(g, obstacles)
     src = _Source(rng, catalog, p, room.room_type)
     recipe = RECIPES.get(room.room_type, ())
     if room.room_type == "living_room" and not has_kitchen:
@@ -294,6 +365,10 @@ def furnish_room(rng: np.random.Generator, room: Room, doorways: list[Doorway],
                 unplaced.append(kind)
             else:
                 placed.extend(group)
+    if p.clutter_per_m2 > 0:
+        clutter, missed = _place_clutter(rng, g, p)
+        placed.extend(clutter)
+        unplaced.extend(["clutter"] * missed)
     objects, licenses = [], []
     for k, (model, (x, y, yaw)) in enumerate(placed):
         objects.append(SceneObject(

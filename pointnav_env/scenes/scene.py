@@ -163,6 +163,8 @@ class Scene:
             their colours and textures already, as Habitat renders them: unlit).
         storeys: floor heights (m, ascending) of every storey, ``floor_z`` among them;
             empty means one storey at ``floor_z``.
+        room_ambient: per room name, its ambient level in place of ``ambient`` (world v2's
+            dim and bright rooms); rooms not named, and points in no room, use ``ambient``.
         render_objects: lighter geometry drawn in place of ``objects`` (a decimated scan);
             ``None`` draws ``objects``. Navigability, collisions and every map are built
             from ``objects``, so a simplified mesh changes the pictures, never the task.
@@ -178,6 +180,7 @@ class Scene:
     lit: bool = True
     storeys: tuple[float, ...] = ()
     render_objects: list[SceneObject] | None = None
+    room_ambient: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         names = [o.name for o in self.objects]
