@@ -44,6 +44,7 @@ from indolayout.precision import resolve_precision
 from experiments.report import markdown_table, write_csv, write_table
 from pointnav_env.episodes import generate_split_episodes, load_episodes, save_episodes
 from pointnav_env.provenance import write_json
+from pointnav_env.scene_sets import parse_house_id
 from pointnav_env.shipped_episodes import shipped_episode_file
 
 ALL_ORDER = ("oracle", "depth", "depth_rgb", "ans", "occant", "indolayout",
@@ -54,6 +55,7 @@ ALL_ORDER = ("oracle", "depth", "depth_rgb", "ans", "occant", "indolayout",
 class PointNavConfig:
     mappers: list[str] = field(default_factory=lambda: ["indolayout"])
     split: str = "val"
+    world: str = "v1"                    # house generator version of the split's houses
     num_scenes: int = 10
     episodes_per_difficulty: int = 4
     seed: int = 0
@@ -100,6 +102,9 @@ def parse(argv: list[str] | None) -> PointNavConfig:
     p.add_argument("--mapper", action="append", default=None,
                    help=f"repeatable; {', '.join(MAPPERS)}, all, or a checkpoint .pt")
     p.add_argument("--split", default="val", help="houses: train | val | test")
+    p.add_argument("--world", default="v1", choices=("v1", "v2"),
+                   help="house generator: v1 (tidy rooms) or v2 (open plans, door leaves, "
+                        "clutter, angled corners, photographed surfaces, lights by room)")
     p.add_argument("--num-scenes", type=int, default=None,
                    help="houses of the split to use (default 10; 20 with --mapper all)")
     p.add_argument("--episodes-per-difficulty", type=int, default=None,
@@ -176,7 +181,7 @@ def parse(argv: list[str] | None) -> PointNavConfig:
         a.num_scenes = 20 if full else 10
     if a.episodes_per_difficulty is None:
         a.episodes_per_difficulty = 30 if full else 4
-    cfg = PointNavConfig(mappers=mappers, split=a.split, num_scenes=a.num_scenes,
+    cfg = PointNavConfig(mappers=mappers, split=a.split, world=a.world, num_scenes=a.num_scenes,
                          episodes_per_difficulty=a.episodes_per_difficulty, seed=a.seed,
                          workers=a.workers, max_steps=a.max_steps, video=a.video,
                          follower=not a.no_follower, noise=a.noise,
@@ -213,7 +218,11 @@ def parse(argv: list[str] | None) -> PointNavConfig:
     if cfg.sliding:
         tag += "_sliding"
     if cfg.episodes:
+        if cfg.world != "v1":
+            p.error("--world picks the --split houses; a --episodes dataset brings its own scenes")
         tag = f"{_dataset_tag(cfg.episodes, cfg.split)}/{tag}"
+    elif cfg.world != "v1":
+        tag = f"world_{cfg.world}/{tag}"
     try:
         navigator_config(cfg.nav)
     except ValueError as e:
@@ -285,18 +294,19 @@ def episodes_for(cfg: PointNavConfig) -> tuple[list, str]:
         return data.episodes, data.scene_frame
     if path.exists():
         eps = load_episodes(path)
-        if len(eps) == 3 * cfg.episodes_per_difficulty:
+        if len(eps) == 3 * cfg.episodes_per_difficulty and all(
+                (parse_house_id(e.scene_id) or (cfg.world,))[0] == cfg.world for e in eps):
             return eps, "world"
-    shipped = shipped_episode_file(cfg.split, cfg.num_scenes, cfg.episodes_per_difficulty,
-                                   cfg.seed)
+    shipped = (shipped_episode_file(cfg.split, cfg.num_scenes, cfg.episodes_per_difficulty,
+                                    cfg.seed) if cfg.world == "v1" else None)
     if shipped is not None:
         eps = load_episodes(shipped)
     else:
         eps = generate_split_episodes(cfg.split, cfg.episodes_per_difficulty,
-                                      num_scenes=cfg.num_scenes, seed=cfg.seed)
+                                      num_scenes=cfg.num_scenes, seed=cfg.seed, world=cfg.world)
     if not eps:
         raise ValueError(f"split {cfg.split!r} gave no episodes")
-    save_episodes(path, eps, metadata={"split": cfg.split, "seed": cfg.seed,
+    save_episodes(path, eps, metadata={"split": cfg.split, "world": cfg.world, "seed": cfg.seed,
                                        "shipped": shipped.name if shipped else None})
     return eps, "world"
 

@@ -18,7 +18,8 @@ from pointnav_env.episode_source import EpisodeGenerator, EpisodeList
 from pointnav_env.episodes import EpisodeRules, PointNavEpisode
 from pointnav_env.habitat_dataset import ALL_SCENES, check_scene_files, load_dataset
 from pointnav_env.measures import STOP, Measure, default_measures
-from pointnav_env.scene_sets import HABITAT_FILES, SceneFileOptions, split_scene_ids
+from pointnav_env.scene_sets import (HABITAT_FILES, SceneFileOptions, is_house_id,
+                                     split_scene_ids)
 from pointnav_env.noise import NoiseConfig, Odometry, actuation_delta
 from pointnav_env.sensors import make_sensors
 from pointnav_env.simulator import MoveResult, SimConfig, Simulator
@@ -64,6 +65,8 @@ class IndoPointNavEnv(gym.Env):
     ## Arguments
     split: "train" | "val" | "test" (disjoint procedural houses; also fills a ``{split}``
     template in ``episodes``); num_scenes: houses in the split (default 200 / 20 / 20);
+    world: "v1" (tidy houses) or "v2" (doors, clutter, angled corners, photographed
+    surfaces; :mod:`pointnav_env.scenes.house_v2`) for the split's houses;
     scenes: explicit scene ids or file paths instead of a split; episodes: an episode file
     or a Habitat dataset path (Habitat's ``DATA_PATH``: a PointNav-v1 json.gz, a split file
     with ``content/<scene>.json.gz`` beside it, or a ``{split}`` template; see
@@ -103,7 +106,7 @@ class IndoPointNavEnv(gym.Env):
                  scenes_dir: str | Path | None = None,
                  content_scenes: Sequence[str] = (ALL_SCENES,),
                  scene_frame: str | None = None, scene_up: str = "y",
-                 max_triangles: int | None = None) -> None:
+                 max_triangles: int | None = None, world: str = "v1") -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"unknown render_mode {render_mode!r}; valid: "
                              f"{self.metadata['render_modes']} or None")
@@ -111,7 +114,7 @@ class IndoPointNavEnv(gym.Env):
         self.render_mode = render_mode
         self._source, file_frame = self._make_source(
             split, num_scenes, scenes, episodes, episodes_per_scene, balanced,
-            episode_rules or EpisodeRules(), shuffle_episodes, scenes_dir, content_scenes)
+            episode_rules or EpisodeRules(), shuffle_episodes, scenes_dir, content_scenes, world)
         frame = scene_frame or file_frame
         if frame not in ("habitat", "world"):
             raise ValueError(f"unknown scene_frame {frame!r}; valid: habitat, world")
@@ -139,7 +142,7 @@ class IndoPointNavEnv(gym.Env):
 
     @staticmethod
     def _make_source(split, num_scenes, scenes, episodes, per_scene, balanced, rules, shuffle,
-                     scenes_dir, content_scenes):
+                     scenes_dir, content_scenes, world):
         """The episode source and the scene frame its file declares ("world" if none)."""
         if isinstance(episodes, (str, Path)):
             data = load_dataset(episodes, scenes_dir, split, content_scenes)
@@ -148,11 +151,11 @@ class IndoPointNavEnv(gym.Env):
             eps = list(episodes)
             check_scene_files(eps, scenes_dir)
             return EpisodeList(eps, shuffle=shuffle), "world"
-        ids = list(scenes) if scenes is not None else split_scene_ids(split, num_scenes)
+        ids = list(scenes) if scenes is not None else split_scene_ids(split, num_scenes, world)
         for sid in ids:
-            if not sid.startswith("house/") and not Path(sid).exists():
+            if not is_house_id(sid) and not Path(sid).exists():
                 raise FileNotFoundError(f"scene file {sid!r} does not exist; pass existing "
-                                        "paths or 'house/<seed>' ids")
+                                        "paths or 'house/<seed>' / 'house_v2/<seed>' ids")
         return EpisodeGenerator(ids, rules, per_scene, balanced), "world"
 
     # --- Gymnasium API ------------------------------------------------------------------

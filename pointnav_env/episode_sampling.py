@@ -272,9 +272,10 @@ def _default_navmap_fn(catalog: Any) -> Callable[[str], NavMap]:
 def generate_split_episodes(split: str, per_difficulty: int, num_scenes: int | None = None,
                             seed: int = 0, rules: EpisodeRules = DEFAULT_RULES,
                             catalog: Any = "auto", progress: bool = True,
-                            navmap_fn: Callable[[str], NavMap] | None = None
-                            ) -> list[PointNavEpisode]:
-    """``per_difficulty`` episodes of each difficulty over a split's scenes, ids ``"0"...``.
+                            navmap_fn: Callable[[str], NavMap] | None = None,
+                            world: str = "v1") -> list[PointNavEpisode]:
+    """``per_difficulty`` episodes of each difficulty over a split's scenes (houses of
+    ``world``), ids ``"0"...``.
 
     Scenes come from :func:`~pointnav_env.scene_sets.split_scene_ids`; their navmaps from
     ``build_bundle(scene_id, catalog=catalog).navmap`` (or ``navmap_fn(scene_id)``).
@@ -286,7 +287,7 @@ def generate_split_episodes(split: str, per_difficulty: int, num_scenes: int | N
 
     if per_difficulty < 1:
         raise ValueError(f"per_difficulty must be >= 1, got {per_difficulty}")
-    scene_ids = split_scene_ids(split, num_scenes)
+    scene_ids = split_scene_ids(split, num_scenes, world)
     navmap_fn = navmap_fn or _default_navmap_fn(catalog)
     unable: dict[str, dict[str, str]] = {d: {} for d in DIFFICULTIES}
     out, short = _fill_pass(scene_ids, split_quotas(len(scene_ids), per_difficulty), seed, 0,

@@ -33,7 +33,7 @@ from pathlib import Path
 
 from pointnav_env.episode_io import METADATA_KEY, load_episodes, read_episode_file
 from pointnav_env.episode_types import EpisodeFileError, PointNavEpisode
-from pointnav_env.scene_sets import HOUSE_PREFIX
+from pointnav_env.scene_sets import is_house_id
 
 DEFAULT_SCENE_PATH_PREFIX = "data/scene_datasets/"
 ALL_SCENES = "*"
@@ -87,7 +87,7 @@ def resolve_scene_id(scene_id: str, scenes_dir: str | Path | None) -> str:
     """A scene id as Habitat resolves it: ``data/scene_datasets/`` stripped, the rest joined
     to ``scenes_dir``. Procedural ids (``house/<seed>``) and ids without a scenes folder stay
     as they are."""
-    if scene_id.startswith(HOUSE_PREFIX) or scenes_dir is None:
+    if is_house_id(scene_id) or scenes_dir is None:
         return scene_id
     rest = scene_id[len(DEFAULT_SCENE_PATH_PREFIX):] \
         if scene_id.startswith(DEFAULT_SCENE_PATH_PREFIX) else scene_id
@@ -163,7 +163,7 @@ def check_scene_files(episodes: Sequence[PointNavEpisode],
                       scenes_dir: str | Path | None = None) -> None:
     """Raise :class:`MissingScenesError` listing every scene file the episodes name that
     is not on disk (procedural ``house/<seed>`` ids need none)."""
-    wanted = sorted({e.scene_id for e in episodes if not e.scene_id.startswith(HOUSE_PREFIX)})
+    wanted = sorted({e.scene_id for e in episodes if not is_house_id(e.scene_id)})
     missing = [s for s in wanted if not Path(s).is_file()]
     if missing:
         where = (f"the scenes folder {Path(scenes_dir).resolve()} (--scenes-dir)" if scenes_dir

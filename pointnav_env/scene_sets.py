@@ -3,6 +3,7 @@
 Scene ids:
     ``"house/<seed>"``  a procedural house (default :class:`HouseParams`); the splits own
                         disjoint seed ranges, so no house is in two splits;
+    ``"house_v2/<seed>"`` a world-v2 house (:mod:`pointnav_env.scenes.house_v2`), same splits;
     any other string    a path to a scene file (.glb, .obj, ...).
 
 A :class:`SceneBundle` holds what the env computes once per scene: the geometry, the
@@ -29,23 +30,54 @@ SPLITS: tuple[str, ...] = ("train", "val", "test")
 SPLIT_SEED_OFFSETS: dict[str, int] = {"train": 0, "val": 1_000_000, "test": 2_000_000}
 DEFAULT_NUM_SCENES: dict[str, int] = {"train": 200, "val": 20, "test": 20}
 HOUSE_PREFIX = "house/"
+HOUSE_PREFIXES: dict[str, str] = {"v1": HOUSE_PREFIX, "v2": "house_v2/"}
+"""Scene-id prefix of each house generator version (:data:`~pointnav_env.scenes.house.WORLDS`)."""
 
 
-def split_scene_ids(split: str, num_scenes: int | None = None) -> list[str]:
-    """The scene ids of a split: ``num_scenes`` procedural houses (default per split)."""
+def house_id(seed: int, world: str = "v1") -> str:
+    """The scene id of procedural house ``seed`` of ``world``: ``house/3``, ``house_v2/3``."""
+    if world not in HOUSE_PREFIXES:
+        raise ValueError(f"unknown world {world!r}; valid: {', '.join(HOUSE_PREFIXES)}")
+    return f"{HOUSE_PREFIXES[world]}{int(seed)}"
+
+
+def parse_house_id(scene_id: str) -> tuple[str, int] | None:
+    """``(world, seed)`` of a procedural house id, ``None`` for anything else (scene files).
+
+    Raises:
+        ValueError: the id has a house prefix but no integer seed."""
+    for world, prefix in HOUSE_PREFIXES.items():
+        if scene_id.startswith(prefix):
+            try:
+                return world, int(scene_id[len(prefix):])
+            except ValueError:
+                raise ValueError(f"bad procedural scene id {scene_id!r}; expected "
+                                 f"'{prefix}<seed>'") from None
+    return None
+
+
+def is_house_id(scene_id: str) -> bool:
+    """Whether ``scene_id`` names a procedural house (of any world)."""
+    return any(scene_id.startswith(p) for p in HOUSE_PREFIXES.values())
+
+
+def split_scene_ids(split: str, num_scenes: int | None = None, world: str = "v1") -> list[str]:
+    """The scene ids of a split: ``num_scenes`` procedural houses of ``world`` (default
+    number per split). v1 and v2 splits use the same seeds; they are different houses."""
     if split not in SPLITS:
         raise ValueError(f"unknown split {split!r}; valid splits: {', '.join(SPLITS)}")
     n = DEFAULT_NUM_SCENES[split] if num_scenes is None else int(num_scenes)
     if not 1 <= n < 1_000_000:
         raise ValueError(f"num_scenes must be in [1, 999999], got {n}")
-    return [f"{HOUSE_PREFIX}{SPLIT_SEED_OFFSETS[split] + i}" for i in range(n)]
+    return [house_id(SPLIT_SEED_OFFSETS[split] + i, world) for i in range(n)]
 
 
 def split_of(scene_id: str) -> str | None:
     """The split a procedural house belongs to, ``None`` for scene files."""
-    if not scene_id.startswith(HOUSE_PREFIX):
+    parsed = parse_house_id(scene_id)
+    if parsed is None:
         return None
-    seed = int(scene_id[len(HOUSE_PREFIX):])
+    seed = parsed[1]
     return max((s for s in SPLITS if seed >= SPLIT_SEED_OFFSETS[s]),
                key=lambda s: SPLIT_SEED_OFFSETS[s])
 
@@ -76,15 +108,11 @@ def load_scene(scene_id: str, catalog="auto", up: str = "auto",
     from pointnav_env.scenes.files import load_scene_file  # noqa: PLC0415
     from pointnav_env.scenes.house import generate_house  # noqa: PLC0415
 
-    if scene_id.startswith(HOUSE_PREFIX):
-        try:
-            seed = int(scene_id[len(HOUSE_PREFIX):])
-        except ValueError:
-            raise ValueError(f"bad procedural scene id {scene_id!r}; expected 'house/<seed>'"
-                             ) from None
+    house = parse_house_id(scene_id)
+    if house is not None:
         cat = catalog if not isinstance(catalog, (str, Path)) and catalog is not None \
             else open_catalog_or_none(catalog)
-        return generate_house(seed, catalog=cat)
+        return generate_house(house[1], catalog=cat, world=house[0])
     opts = files or SceneFileOptions(up=up)
     return load_scene_file(scene_id, up=opts.up, keep_frame=opts.keep_frame,
                            repair=opts.repair, max_triangles=opts.max_triangles)
@@ -193,7 +221,7 @@ class BundleCache:
                 return bundle
         scene = self.scene(scene_id)
         storey = None if z is None else storey_index(scene.storey_heights, z)
-        is_file = not scene_id.startswith(HOUSE_PREFIX)
+        is_file = not is_house_id(scene_id)
         # maps come from the full mesh: decimation for drawing does not change them
         params = ({k: v for k, v in dataclasses.asdict(self.files).items()
                    if k != "max_triangles"} if is_file else None)
