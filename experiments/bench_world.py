@@ -2,6 +2,7 @@
 
 ``python -m experiments.bench_world [--seeds 5] [--frames 60] [--out results/bench_world.json]``
 ``python -m experiments.bench_world --scan`` (a scan-sized mesh: :mod:`experiments.bench_scan`)
+``python -m experiments.bench_world --worlds`` (v1 and v2 houses: :mod:`experiments.world_stats`)
 
 Prints a table and saves JSON with the config, code version and machine. Speeds compared
 with each other (lit vs flat shading, MSAA on vs off, FMM vs Dijkstra) are measured in the
@@ -11,7 +12,9 @@ same run, interleaved, so that their ratios hold on a noisy machine.
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
+import sys
 import tempfile
 import time
 from dataclasses import asdict, dataclass
@@ -212,13 +215,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scan", action="store_true",
                     help="benchmark a scan-sized mesh instead (experiments.bench_scan; its "
                          "flags follow --scan)")
-    a, rest = ap.parse_known_args(argv)
-    if a.scan:
-        from experiments.bench_scan import main as bench_scan  # noqa: PLC0415
-
-        return bench_scan(rest)
-    if rest:
-        ap.error(f"unrecognized arguments: {' '.join(rest)}")
+    ap.add_argument("--worlds", action="store_true",
+                    help="statistics of v1 and v2 houses side by side instead "
+                         "(experiments.world_stats; its flags follow --worlds)")
+    args = list(sys.argv[1:] if argv is None else argv)
+    for flag, module in (("--scan", "experiments.bench_scan"),
+                         ("--worlds", "experiments.world_stats")):
+        if flag in args:  # every other flag is the other script's (--out included)
+            args.remove(flag)
+            return importlib.import_module(module).main(args)
+    a = ap.parse_args(args)
     cfg = BenchConfig(seeds=a.seeds, frames=a.frames, geodesic_queries=a.geodesic_queries,
                       seed=a.seed, out=a.out)
     result = {"provenance": provenance(asdict(cfg)),
