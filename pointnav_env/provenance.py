@@ -15,12 +15,14 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 
 
 def code_version() -> str:
-    """``git describe``-style id of the checkout (``<sha>`` plus ``-dirty`` when modified),
-    or ``"unknown"`` outside a git checkout."""
+    """``git describe``-style id of the checkout (``<sha>`` plus ``-dirty`` when a tracked
+    file outside ``results/`` is modified: a run rewriting its own committed results does
+    not make the code dirty), or ``"unknown"`` outside a git checkout."""
     try:
         sha = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=REPO_ROOT,
                              capture_output=True, text=True, timeout=5, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--",
+                                ".", ":(exclude)results"],
                                cwd=REPO_ROOT, capture_output=True, text=True, timeout=5,
                                check=True).stdout.strip()
         return sha + ("-dirty" if dirty else "")
