@@ -199,8 +199,11 @@ def _decimated(g: trimesh.Trimesh, keep: float) -> trimesh.Trimesh:
     albedo, texture, uv = _visual_parts(g, "part")
     if texture is not None:
         albedo = _textured_albedo(albedo, texture, uv)
-    small = trimesh.Trimesh(g.vertices, g.faces, process=False).simplify_quadric_decimation(
-        face_count=target)
+    # triangles that own their vertices (as exported meshes often have them) would collapse
+    # one by one into holes: weld coincident vertices first, so that surfaces simplify
+    welded = trimesh.Trimesh(g.vertices, g.faces, process=False)
+    welded.merge_vertices(merge_tex=True, merge_norm=True)
+    small = welded.simplify_quadric_decimation(face_count=target)
     _, idx = cKDTree(np.asarray(g.vertices)).query(np.asarray(small.vertices))
     small.visual = trimesh.visual.ColorVisuals(small, vertex_colors=albedo[idx])
     return small
