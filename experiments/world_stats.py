@@ -1,16 +1,17 @@
 """What changed between the house generator versions: statistics of v1 and v2 houses side by
 side, with a top-down plan and a strip of egocentric frames per world.
 
-    python -m experiments.world_stats [--split train] [--houses 12] [--per-difficulty 2]
+    python -m experiments.world_stats [--split train] [--houses 12] [--per-difficulty 12]
     python -m experiments.bench_world --worlds ...     (the same)
 
 Per house (the first ``--houses`` of the split, the same seeds in both worlds): floor area
 (m^2, the rooms' interiors), rooms, the share of the floor occupied in the body band
 (0.2-1.5 m, what the agent bumps into), obstacles per 10 m^2 of floor (furniture, clutter,
 door leaves and cut corners: the scene objects that stand on the floor). Per episode
-(``--per-difficulty`` of each difficulty, Habitat's rules): the narrowest passage on the
-shortest path (twice the smallest clearance to an obstacle or wall along it, its first and
-last 0.3 m left out) and the geodesic / Euclidean ratio. Writes ``stats.json`` (config,
+(``--per-difficulty`` of each difficulty over the split, Habitat's rules): the narrowest
+passage between start and goal (the bottleneck of the widest route: twice the largest
+clearance to obstacles and walls that still joins them; the shortest path itself grazes
+every corner at the agent's radius) and the geodesic / Euclidean ratio. Writes ``stats.json`` (config,
 code version, machine, per-house and per-episode rows), ``stats.md`` and ``worlds.png``
 under ``--out``.
 """
@@ -37,7 +38,7 @@ class WorldStatsConfig:
     worlds: tuple[str, ...] = ("v1", "v2")
     split: str = "train"
     houses: int = 12
-    per_difficulty: int = 2
+    per_difficulty: int = 12
     seed: int = 0
     catalog: str = "auto"
     frames: int = 5
@@ -63,31 +64,42 @@ def clearance_field(bundle) -> tuple[np.ndarray, object]:
     return dist * bundle.fine.grid.resolution, bundle.fine.grid
 
 
-def narrowest_passage(path: np.ndarray, clearance: np.ndarray, grid) -> float:
-    """Twice the smallest clearance (m) at points every 2.5 cm along ``path`` (K, 2), its
-    first and last :data:`END_MARGIN` metres left out (``nan`` for a shorter path)."""
-    seg = np.diff(path, axis=0)
-    lengths = np.linalg.norm(seg, axis=1)
-    total = float(lengths.sum())
-    if total <= 2 * END_MARGIN:
+def narrowest_passage(a: np.ndarray, b: np.ndarray, clearance: np.ndarray, grid,
+                      iterations: int = 14) -> float:
+    """The narrowest gap (m) an agent must pass between world points ``a`` and ``b`` (2,):
+    twice the largest clearance ``r`` for which the cells of clearance >= ``r`` still join
+    them (the bottleneck of the widest route; the floor within :data:`END_MARGIN` of either
+    end counts as open). ``nan`` when they are not joined at all. (The shortest path
+    itself grazes every corner at the agent's radius, so clearance along it says little.)"""
+    ends = np.zeros(clearance.shape, bool)
+    rows, cols = np.indices(clearance.shape)
+    for p in (a, b):
+        r, c = grid.world_to_cell(np.asarray(p, float)[None])[0]
+        ends |= (rows - r) ** 2 + (cols - c) ** 2 <= (END_MARGIN / grid.resolution) ** 2
+    ends &= clearance > 0
+    ra, ca = grid.world_to_cell(np.asarray(a, float)[None])[0]
+    rb, cb = grid.world_to_cell(np.asarray(b, float)[None])[0]
+
+    def joined(r: float) -> bool:
+        mask = ((clearance >= r) | ends).astype(np.uint8)
+        _, labels = cv2.connectedComponents(mask, connectivity=8)
+        return labels[ra, ca] != 0 and labels[ra, ca] == labels[rb, cb]
+
+    if not joined(1e-9):
         return float("nan")
-    s = np.arange(END_MARGIN, total - END_MARGIN, grid.resolution)
-    cum = np.concatenate([[0.0], np.cumsum(lengths)])
-    k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
-    t = ((s - cum[k]) / np.maximum(lengths[k], 1e-9))[:, None]
-    pts = path[k] + t * seg[k]
-    rc = grid.world_to_cell(pts)
-    ok = grid.contains(rc)
-    return 2.0 * float(clearance[rc[ok, 0], rc[ok, 1]].min()) if ok.any() else float("nan")
+    lo, hi = 0.0, float(clearance.max())
+    for _ in range(iterations):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if joined(mid) else (lo, mid)
+    return 2.0 * lo
 
 
 def episode_stats(bundle, episode, clearance, grid) -> dict[str, float]:
     a, b = np.asarray(episode.start_position[:2]), np.asarray(episode.goal_position[:2])
-    path = bundle.navmap.shortest_path(a, b)
     geo = bundle.navmap.geodesic_distance(a, b)
     return {"difficulty": episode.difficulty, "geodesic_m": float(geo),
             "geodesic_ratio": float(geo / max(np.linalg.norm(b - a), 1e-6)),
-            "narrowest_passage_m": narrowest_passage(path, clearance, grid)}
+            "narrowest_passage_m": narrowest_passage(a, b, clearance, grid)}
 
 
 def _world_rows(world: str, cfg: WorldStatsConfig) -> tuple[list[dict], list[dict], list]:
@@ -122,7 +134,7 @@ def summarise(houses: list[dict], episodes: list[dict]) -> dict[str, float]:
         "occupied_share": float(np.mean([h["occupied_share"] for h in houses])),
         "obstacles_per_10m2": float(np.mean([h["obstacles_per_10m2"] for h in houses])),
         "narrowest_passage_median_m": float(np.median(passage)) if passage.size else float("nan"),
-        "passage_under_0.6m_share": float((passage < 0.6).mean()) if passage.size else float("nan"),
+        "passage_under_0.7m_share": float((passage < 0.7).mean()) if passage.size else float("nan"),
         "geodesic_ratio_median": float(np.median([e["geodesic_ratio"] for e in episodes])),
     }
 
@@ -187,7 +199,8 @@ def main(argv: list[str] | None = None) -> int:
                                 description=__doc__.split("\n")[0])
     p.add_argument("--split", default="train", help="train | val | test")
     p.add_argument("--houses", type=int, default=12)
-    p.add_argument("--per-difficulty", type=int, default=2, help="episodes per difficulty")
+    p.add_argument("--per-difficulty", type=int, default=12,
+                   help="episodes per difficulty over the split")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--catalog", default="auto", help="Sweet Home 3D furniture: auto | none | DIR")
     p.add_argument("--frames", type=int, default=5, help="egocentric frames per world")

@@ -28,9 +28,10 @@ def _corridor_bundle(width_m: float, pinch_m: float | None = None):
 @pytest.mark.parametrize("width, pinch, expected", [(0.8, None, 0.8), (1.2, 0.5, 0.5)])
 def test_narrowest_passage_of_a_corridor(width, pinch, expected):
     clearance, grid = clearance_field(_corridor_bundle(width, pinch))
-    path = np.array([[0.5, 1.0], [5.5, 1.0]])
-    assert narrowest_passage(path, clearance, grid) == pytest.approx(expected, abs=0.06)
-    assert np.isnan(narrowest_passage(np.array([[1.0, 1.0], [1.5, 1.0]]), clearance, grid))
+    a, b = np.array([0.5, 1.0]), np.array([5.5, 1.0])
+    assert narrowest_passage(a, b, clearance, grid) == pytest.approx(expected, abs=0.06)
+    shut, grid = clearance_field(_corridor_bundle(width, 0.0))
+    assert np.isnan(narrowest_passage(a, b, shut, grid))
 
 
 def test_world_stats_end_to_end(tmp_path):
