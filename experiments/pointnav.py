@@ -45,6 +45,7 @@ from experiments.report import markdown_table, write_csv, write_table
 from pointnav_env.episodes import generate_split_episodes, load_episodes, save_episodes
 from pointnav_env.provenance import write_json
 from pointnav_env.scene_sets import parse_house_id
+from pointnav_env.scenes.house import WORLDS
 from pointnav_env.shipped_episodes import shipped_episode_file
 
 ALL_ORDER = ("oracle", "depth", "depth_rgb", "ans", "occant", "indolayout",
@@ -102,9 +103,10 @@ def parse(argv: list[str] | None) -> PointNavConfig:
     p.add_argument("--mapper", action="append", default=None,
                    help=f"repeatable; {', '.join(MAPPERS)}, all, or a checkpoint .pt")
     p.add_argument("--split", default="val", help="houses: train | val | test")
-    p.add_argument("--world", default="v1", choices=("v1", "v2"),
-                   help="house generator: v1 (tidy rooms) or v2 (open plans, door leaves, "
-                        "clutter, angled corners, photographed surfaces, lights by room)")
+    p.add_argument("--world", default="v1", choices=WORLDS,
+                   help="house generator: v1 (tidy rooms), v2 (open plans, door leaves, "
+                        "clutter, angled corners, photographed surfaces, lights by room) or "
+                        "v2_heldout (v2 in a look no training house has)")
     p.add_argument("--num-scenes", type=int, default=None,
                    help="houses of the split to use (default 10; 20 with --mapper all)")
     p.add_argument("--episodes-per-difficulty", type=int, default=None,

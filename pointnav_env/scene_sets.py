@@ -30,7 +30,8 @@ SPLITS: tuple[str, ...] = ("train", "val", "test")
 SPLIT_SEED_OFFSETS: dict[str, int] = {"train": 0, "val": 1_000_000, "test": 2_000_000}
 DEFAULT_NUM_SCENES: dict[str, int] = {"train": 200, "val": 20, "test": 20}
 HOUSE_PREFIX = "house/"
-HOUSE_PREFIXES: dict[str, str] = {"v1": HOUSE_PREFIX, "v2": "house_v2/"}
+HOUSE_PREFIXES: dict[str, str] = {"v1": HOUSE_PREFIX, "v2": "house_v2/",
+                                  "v2_heldout": "house_v2_heldout/"}
 """Scene-id prefix of each house generator version (:data:`~pointnav_env.scenes.house.WORLDS`)."""
 
 

@@ -198,3 +198,36 @@ def test_gym_make_plays_a_v2_split():
     assert env.unwrapped.episode.scene_id == "house_v2/1000000"
     _, _, _, _, info = env.step(1)
     env.close()
+
+
+def test_the_heldout_look_shares_nothing_with_standard_v2(v2_houses):
+    """Photographs, Sweet Home 3D library and light moods of ``v2_heldout`` never appear in a
+    standard v2 house, and the reverse."""
+    from pointnav_env.scenes.catalog_choice import HELD_OUT_LIBRARY
+    from pointnav_env.scenes.sweethome.textures import KINDS
+    from pointnav_env.scenes.v2_features import V2Params
+
+    from pointnav_env.scenes.catalog_choice import open_catalog_or_none
+
+    catalog = open_catalog_or_none("auto")
+    held = generate_house(1000001, world="v2_heldout", catalog=catalog)
+    standard = dict(v2_houses, furnished=generate_house(1000001, world="v2", catalog=catalog))
+    assert held.metadata.params["world"] == "v2"  # the generator; the look is in its params
+    std_moods = {m for m, _ in V2Params().moods}
+    assert not set(held.metadata.params["moods"].values()) & std_moods
+
+    def looks(scene):
+        return {KINDS[o.texture.name[5:]][1] for o in scene.objects
+                if o.texture and o.texture.name.startswith("sh3d:")}
+
+    def libraries(scene):
+        return {r.source for r in scene.metadata.licenses if not r.asset.startswith("sh3d")}
+
+    for s in standard.values():
+        assert looks(s) <= {"standard"}
+        assert not any(HELD_OUT_LIBRARY in src for src in libraries(s))
+        assert set(s.metadata.params["moods"].values()) <= std_moods
+    assert looks(held) <= {"heldout"}
+    if catalog is not None:
+        assert libraries(held) and all(HELD_OUT_LIBRARY in src for src in libraries(held))
+        assert libraries(standard["furnished"])

@@ -27,12 +27,11 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from pointnav_env.scenes.catalog_choice import HELD_OUT_LIBRARY, TRAIN_LIBRARIES
 from pointnav_env.scenes.floorplan import FloorPlanParams
 from pointnav_env.scenes.house import HouseParams
 from pointnav_env.scenes.placement import FurnishParams
 
-HELD_OUT_LIBRARY = "Scopia"
-TRAIN_LIBRARIES = ("BlendSwap-CC-0", "BlendSwap-CC-BY", "KatorLegaz")
 FRAME_SOURCES = ("explore", "navigation")
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 from pointnav_env.navmap import NavMap
 from pointnav_env.scenes.catalog_choice import open_catalog_or_none
 from pointnav_env.scenes.files import load_scene_file
-from pointnav_env.scenes.house import generate_house
+from pointnav_env.scenes.house import WORLDS, generate_house
 from pointnav_env.scenes.plot import plot_scene
 
 
@@ -22,7 +22,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m pointnav_env.scenes", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seed", type=int, default=3, help="house seed (default 3)")
-    ap.add_argument("--world", default="v1", choices=("v1", "v2"), help="house generator version")
+    ap.add_argument("--world", default="v1", choices=WORLDS, help="house generator version")
     ap.add_argument("--file", type=str, default=None, help="a scene file instead of a house")
     ap.add_argument("--up", type=str, default="auto", help="up axis of --file (auto, y, z, ...)")
     ap.add_argument("--out", type=str, default="house.png", help="PNG to write")

@@ -4,6 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+HELD_OUT_LIBRARY = "Scopia"
+"""The Sweet Home 3D library no training house uses: the held-out looks' furniture (the
+layout dataset's ``shifted`` split, world v2's ``v2_heldout``)."""
+TRAIN_LIBRARIES: tuple[str, ...] = ("BlendSwap-CC-0", "BlendSwap-CC-BY", "KatorLegaz")
+
 
 def open_catalog_or_none(choice: str | Path | None):
     """``"auto"``: the installed catalog if present, else ``None``; ``"none"``/``None``: no

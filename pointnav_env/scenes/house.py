@@ -292,10 +292,11 @@ def _lights(rng, plan: FloorPlan, interior: dict, height: float, intensity) -> l
     return out
 
 
-WORLDS: tuple[str, ...] = ("v1", "v2")
-"""House generator versions: v1 (tidy rectangular rooms, kept bit for bit) and v2
+WORLDS: tuple[str, ...] = ("v1", "v2", "v2_heldout")
+"""House generator versions: v1 (tidy rectangular rooms, kept bit for bit), v2
 (:mod:`pointnav_env.scenes.house_v2`: open plans, door leaves, clutter, angled corners,
-photographed surfaces, lights by room)."""
+photographed surfaces, lights by room), and v2 in its held-out look (furniture, photographs,
+paints and light moods no v1 or v2 house uses)."""
 
 
 def generate_house(seed: int | np.random.Generator, params: HouseParams | None = None,
@@ -316,9 +317,12 @@ def generate_house(seed: int | np.random.Generator, params: HouseParams | None =
     """
     if world not in WORLDS:
         raise ValueError(f"unknown world {world!r}; valid: {', '.join(WORLDS)}")
-    if world == "v2":
-        from pointnav_env.scenes.house_v2 import generate_house_v2  # noqa: PLC0415
+    if world in ("v2", "v2_heldout"):
+        from pointnav_env.scenes.house_v2 import (V2_HELDOUT, V2_HELDOUT_HOUSE,  # noqa: PLC0415
+                                                  generate_house_v2)
 
+        if world == "v2_heldout":
+            return generate_house_v2(seed, params or V2_HELDOUT_HOUSE, catalog, V2_HELDOUT)
         return generate_house_v2(seed, params, catalog)
     p = params or HouseParams()
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)

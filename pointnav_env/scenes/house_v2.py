@@ -26,6 +26,7 @@ import numpy as np
 
 from pointnav_env.conventions import AGENT_RADIUS
 from pointnav_env.scenes import materials as mats
+from pointnav_env.scenes.catalog_choice import HELD_OUT_LIBRARY, TRAIN_LIBRARIES
 from pointnav_env.scenes.floorplan import FloorPlanError, FloorPlanParams, generate_floor_plan
 from pointnav_env.scenes.house import (HouseParams, _build_floors, _build_walls, _Builder,
                                        _dedup, _interior)
@@ -42,9 +43,20 @@ V2_HOUSE = HouseParams(
     plan=FloorPlanParams(corridor_prob=0.6, corridor_width=(0.9, 1.3), extra_door_prob=0.45,
                          cut_corner_prob=0.4),
     furnish=FurnishParams(walk_margin=0.08, chair_pullout=(0.05, 0.45), chair_turn_deg=35.0,
-                          clutter_per_m2=0.12, messy_room_prob=0.3),
+                          clutter_per_m2=0.12, messy_room_prob=0.3,
+                          catalog_libraries=TRAIN_LIBRARIES),
     light_intensity=(0.6, 1.1))
-"""World v2's default house parameters."""
+"""World v2's default house parameters (the Sweet Home 3D furniture of the training
+libraries only)."""
+
+V2_HELDOUT_HOUSE = dataclasses.replace(
+    V2_HOUSE, furnish=dataclasses.replace(V2_HOUSE.furnish, catalog_libraries=(HELD_OUT_LIBRARY,),
+                                          catalog_prob=0.8),
+    material_variant="shifted")
+V2_HELDOUT = V2Params(moods=(("sodium", 0.35), ("daylight", 0.35), ("fluorescent", 0.3)))
+"""The held-out look (world ``v2_heldout``): furniture from the held-out library, the
+held-out photographs and paints, and light moods no standard house has (sodium-orange,
+daylight alone with the ceiling lights off, green-tinted fluorescent)."""
 
 LOOK_OF_VARIANT = {"standard": "standard", "shifted": "heldout"}
 FLOOR_KINDS_BY_ROOM = {"kitchen": ("tile", "stone"), "bathroom": ("tile",),

@@ -47,7 +47,11 @@ class V2Params:
 
 
 MOOD_COLOURS = {"neutral": (1.0, 0.97, 0.92), "warm": (1.0, 0.82, 0.62),
-                "cold": (0.88, 0.95, 1.0), "dim": (1.0, 0.88, 0.74)}
+                "cold": (0.88, 0.95, 1.0), "dim": (1.0, 0.88, 0.74),
+                # the held-out look's moods (never in a standard house)
+                "sodium": (1.0, 0.7, 0.42), "fluorescent": (0.86, 1.0, 0.9),
+                "daylight": (1.0, 1.0, 1.0)}
+NO_CEILING_LIGHTS = ("daylight",)  # moods lit by their windows and ambient alone
 DAYLIGHT_COLOUR = (0.86, 0.93, 1.0)
 OPEN_PAIRS = ({"living_room", "kitchen"}, {"living_room", "dining_room"},
               {"kitchen", "dining_room"})
@@ -266,6 +270,8 @@ def mood_lights(rng: np.random.Generator, rooms: list[Room], moods: dict[str, st
         ambient[r.name] = float(rng.uniform(0.18, 0.3) if mood == "dim"
                                 else rng.uniform(0.32, 0.5))
         nx, ny = max(1, round((r.x1 - r.x0) / 4.0)), max(1, round((r.y1 - r.y0) / 4.0))
+        if mood in NO_CEILING_LIGHTS:
+            nx = ny = 0
         for i in range(nx):
             for j in range(ny):
                 p = (r.x0 + (i + 0.5) * (r.x1 - r.x0) / nx, r.y0 + (j + 0.5) * (r.y1 - r.y0) / ny,
