@@ -19,6 +19,7 @@ from torch.utils.data import DataLoader, Subset
 from tqdm import tqdm
 
 from indolayout.data.dataset import IndoSceneDataset
+from indolayout.calibration import Calibration
 from indolayout.inference import autocast, forward_logits, logits_to_classes, logits_to_probs
 from indolayout.metrics import AmodalAccuracy, LayoutMetrics, NearWallRecall
 from indolayout.objectives import model_inputs
@@ -40,7 +41,8 @@ def evaluate_model(name: str, model: nn.Module, dataset: IndoSceneDataset, *,
     """Metrics of ``model`` (a ``MODELS`` name) on ``dataset``.
 
     Returns ``{"metrics": LayoutMetrics.compute() and NearWallRecall.compute() against
-    batch[target], "amodal":
+    batch[target], "calibration": the expected calibration error of the occupied and free
+    probabilities (:class:`~indolayout.calibration.Calibration`), "amodal":
     AmodalAccuracy.compute() (only for target "layout")}``; values in [0, 1]."""
     if len(dataset) == 0:
         raise ValueError("the evaluation dataset is empty")
@@ -50,6 +52,7 @@ def evaluate_model(name: str, model: nn.Module, dataset: IndoSceneDataset, *,
     data = Subset(dataset, spread_subset(len(dataset), max_samples))
     loader = DataLoader(data, batch_size=batch_size, num_workers=workers)
     metrics, amodal, near = LayoutMetrics(), AmodalAccuracy(), NearWallRecall()
+    calibration = Calibration()
     for batch in tqdm(loader, desc=desc, disable=not progress, leave=False):
         rgb, proj = model_inputs(name, batch, device)
         with autocast(device, bf16):
@@ -58,11 +61,13 @@ def evaluate_model(name: str, model: nn.Module, dataset: IndoSceneDataset, *,
         pred = logits_to_classes(name, logits).cpu().numpy()
         truth = batch[target].numpy()
         metrics.update(pred, truth, probs)
+        calibration.update(probs, truth)
         near.update(pred, truth)
         if target == "layout" and "visible" in batch:
             amodal.update(pred, truth, batch["visible"].numpy())
     model.train(was_training)
-    out: dict[str, Any] = {"metrics": {**metrics.compute(), **near.compute()}}
+    out: dict[str, Any] = {"metrics": {**metrics.compute(), **near.compute()},
+                           "calibration": calibration.summary()}
     if target == "layout" and getattr(dataset, "with_visible", False):
         out["amodal"] = amodal.compute()
     return out
