@@ -279,6 +279,17 @@ def agent_names(cfg: PointNavConfig) -> list[str]:
     return names
 
 
+def houses_fingerprint(episodes: list) -> str:
+    """The fingerprint of the first generated house the episodes use when it is a world-v2
+    one (its generator may still change); "" otherwise (v1 houses are kept bit for bit,
+    tests/test_house_v2.py, and scene files are named by their path)."""
+    from pointnav_env.scene_sets import load_scene  # noqa: PLC0415
+
+    ids = sorted({e.scene_id for e in episodes
+                  if (parse_house_id(e.scene_id) or ("v1",))[0] != "v1"})
+    return load_scene(ids[0]).fingerprint() if ids else ""
+
+
 def episodes_for(cfg: PointNavConfig) -> tuple[list, str]:
     """The run's episodes and the frame of their scenes ("world" or "habitat"): the
     ``--episodes`` dataset, read as Habitat reads it; else read back from the run's
@@ -341,7 +352,8 @@ def main(argv: list[str] | None = None) -> int:
                    navigator={**cfg.nav, "local_goal_distance": cfg.local_goal_distance,
                               "pose_estimator": cfg.pose_estimator,
                               "odometry_noise": cfg.odometry_noise},
-                   ppo_deterministic=cfg.ppo_deterministic, precision=cfg.precision)
+                   ppo_deterministic=cfg.ppo_deterministic, precision=cfg.precision,
+                   scenes=houses_fingerprint(episodes))
     fingerprints = {a: agent_fingerprint(a, spec) for a in agents}
     records = {a: [] if cfg.fresh else read_records(out / f"episodes_{a}.jsonl")
                for a in agents}

@@ -70,6 +70,7 @@ class RunSpec:
     navigator: dict[str, Any] = field(default_factory=dict)  # NavigatorConfig overrides
     ppo_deterministic: bool = False                          # the PPO agent's argmax actions
     precision: str = "auto"                                  # learned mappers' autocast
+    scenes: str = ""  # fingerprint of the generated houses (world v2; "" for v1, kept stable)
 
 
 SEEDING = "per-episode-v1"  # how episode randomness is drawn; part of every fingerprint
@@ -128,6 +129,8 @@ def agent_fingerprint(name: str, spec: RunSpec) -> str:
             "navigator": {} if name in (FOLLOWER, PPO_AGENT) else spec.navigator, "max_steps": spec.max_steps, "seed": spec.seed,
             "precision": spec.precision, "ppo_deterministic": spec.ppo_deterministic,
             "seeding": SEEDING}
+    if spec.scenes:  # a changed house generator must not reuse the old houses' records
+        blob["scenes"] = spec.scenes
     text = json.dumps(blob, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 

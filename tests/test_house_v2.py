@@ -231,3 +231,24 @@ def test_the_heldout_look_shares_nothing_with_standard_v2(v2_houses):
     if catalog is not None:
         assert libraries(held) and all(HELD_OUT_LIBRARY in src for src in libraries(held))
         assert libraries(standard["furnished"])
+
+
+def test_records_of_changed_v2_houses_are_not_resumed():
+    """A run's agent fingerprint carries the first v2 house's fingerprint, so records made
+    on other v2 houses (an older generator) are rerun; v1 runs keep their fingerprints."""
+    from experiments.pointnav import houses_fingerprint
+    from experiments.pointnav_runner import RunSpec, agent_fingerprint
+    from pointnav_env.episodes import PointNavEpisode
+
+    def episode(scene_id):
+        return PointNavEpisode("0", scene_id, (1.0, 1.0, 0.0), 0.0, (2.0, 2.0, 0.0), 1.5, "easy")
+
+    assert houses_fingerprint([episode("house/3")]) == ""
+    v2 = houses_fingerprint([episode("house_v2/5"), episode("house/3")])
+    from pointnav_env.scene_sets import load_scene
+
+    assert v2 == load_scene("house_v2/5").fingerprint()
+    spec = RunSpec({"split": "val"}, {}, 0, 500)
+    plain = agent_fingerprint("follower", spec)
+    assert agent_fingerprint("follower", RunSpec({"split": "val"}, {}, 0, 500, scenes=v2)) != plain
+    assert agent_fingerprint("follower", RunSpec({"split": "val"}, {}, 0, 500, scenes="")) == plain

@@ -203,6 +203,24 @@ class Scene:
             return self
         return dataclasses.replace(self, objects=self.render_objects, render_objects=None)
 
+    def fingerprint(self) -> str:
+        """16 hex digits of sha256 over every object's name, geometry, colours and texture,
+        the lights and the ambient level: equal exactly when the scene is."""
+        import hashlib  # noqa: PLC0415
+
+        h = hashlib.sha256()
+        for o in self.objects:
+            h.update(o.name.encode())
+            for a in (np.asarray(o.mesh.vertices, np.float64), np.asarray(o.mesh.faces, np.int64),
+                      np.asarray(o.mesh.visual.vertex_colors)):
+                h.update(np.ascontiguousarray(a).tobytes())
+            if o.texture is not None:
+                h.update(np.ascontiguousarray(o.texture.image).tobytes())
+        for light in self.lights:
+            h.update(repr((light.position, light.intensity, light.color, light.room)).encode())
+        h.update(repr((self.ambient, sorted(self.room_ambient.items()))).encode())
+        return h.hexdigest()[:16]
+
     @property
     def storey_heights(self) -> tuple[float, ...]:
         """Floor heights (m, ascending) of the scene's storeys; ``(floor_z,)`` for one."""
