@@ -49,3 +49,14 @@ def test_world_stats_end_to_end(tmp_path):
     assert ids == {"house_v2/0", "house_v2/1"}
     assert (tmp_path / "worlds.png").stat().st_size > 10_000
     assert "code_version" in doc["provenance"]
+
+
+def test_transfer_probe_scores_the_oracle_as_perfect(tmp_path):
+    """The oracle mapper returns the truth one-hot: IoU 1 and calibration error 0."""
+    from experiments.transfer_probe import main
+
+    main(["--worlds", "v2", "--houses", "1", "--frames", "3", "--mapper", "oracle",
+          "--out", str(tmp_path)])
+    row = json.loads((tmp_path / "probe.json").read_text())["rows"]["v2"]["oracle"]
+    assert row["iou_mean"] == pytest.approx(1.0) and row["ece_mean"] == pytest.approx(0.0, abs=1e-9)
+    assert (tmp_path / "probe.png").exists()
