@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import argparse
 import os
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -39,7 +39,6 @@ class ProbeConfig:
     steps_between: int = 6
     seed: int = 0
     out: str = "results/transfer_probe"
-    extra: dict = field(default_factory=dict)
 
 
 def world_frames(world: str, cfg: ProbeConfig) -> list[dict[str, np.ndarray]]:

@@ -102,7 +102,7 @@ def episode_stats(bundle, episode, clearance, grid) -> dict[str, float]:
             "narrowest_passage_m": narrowest_passage(a, b, clearance, grid)}
 
 
-def _world_rows(world: str, cfg: WorldStatsConfig) -> tuple[list[dict], list[dict], list]:
+def _world_rows(world: str, cfg: WorldStatsConfig) -> tuple[list[dict], list[dict], object]:
     from pointnav_env.episode_sampling import generate_split_episodes  # noqa: PLC0415
     from pointnav_env.scene_sets import BundleCache, split_scene_ids  # noqa: PLC0415
 
@@ -120,7 +120,7 @@ def _world_rows(world: str, cfg: WorldStatsConfig) -> tuple[list[dict], list[dic
             fields[e.scene_id] = clearance_field(cache.get(e.scene_id))
         episodes.append({"scene_id": e.scene_id, "episode_id": e.episode_id,
                          **episode_stats(cache.get(e.scene_id), e, *fields[e.scene_id])})
-    return houses, episodes, [cache.get(ids[0])]
+    return houses, episodes, cache.get(ids[0])  # the first house's bundle, for the picture
 
 
 def summarise(houses: list[dict], episodes: list[dict]) -> dict[str, float]:
@@ -180,7 +180,7 @@ def run(cfg: WorldStatsConfig) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     rows, summary, firsts = {}, {}, {}
     for world in cfg.worlds:
-        houses, episodes, (first,) = _world_rows(world, cfg)
+        houses, episodes, first = _world_rows(world, cfg)
         rows[world] = {"houses": houses, "episodes": episodes}
         summary[world] = summarise(houses, episodes)
         firsts[world] = first

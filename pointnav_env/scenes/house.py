@@ -327,12 +327,7 @@ def generate_house(seed: int | np.random.Generator, params: HouseParams | None =
     p = params or HouseParams()
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     plan = generate_floor_plan(rng, p.plan)
-    height = round(float(rng.uniform(*p.wall_height)), 3)
-    door_h = round(float(rng.uniform(*p.door_height)), 3)
-    t_in = round(float(rng.uniform(*p.interior_wall_thickness)), 3)
-    pieces = wall_pieces(plan, t_in, p.exterior_wall_thickness)
-    interior = _interior(plan, pieces)
-    plaster = Texture("plaster", mats.plaster_texture(rng))
+    height, door_h, t_in, pieces, interior, plaster = _structure(rng, p, plan)
     v = p.material_variant
     paint = {r.name: mats.wall_material(rng, r.name, plaster, v).color for r in plan.rooms}
     floors = {r.name: mats.floor_material(rng, r.room_type, r.name, v) for r in plan.rooms}
@@ -341,14 +336,8 @@ def generate_house(seed: int | np.random.Generator, params: HouseParams | None =
     _build_floors(b, plan, interior, pieces, height, floors, (246, 246, 244))
     rooms = [Room(r.name, r.room_type, *interior[r.name]) for r in plan.rooms]
     doorways = [Doorway(d.a, d.b, d.center, d.width, d.axis, door_h) for d in plan.doors]
-    licenses, report = [], {}
-    has_kitchen = any(r.room_type == "kitchen" for r in rooms)
-    for room in rooms:
-        objs, lic, unplaced = furnish_room(rng, room, doorways, p.furnish, catalog, has_kitchen)
-        b.objects.extend(objs)
-        licenses.extend(lic)
-        if unplaced:
-            report[room.name] = unplaced
+    furnished, licenses, report = _furnish_rooms(rng, rooms, doorways, p.furnish, catalog)
+    b.objects.extend(furnished)
     seed_value = seed if isinstance(seed, (int, np.integer)) else None
     meta = SceneMetadata(
         source="procedural", seed=None if seed_value is None else int(seed_value),
@@ -359,6 +348,35 @@ def generate_house(seed: int | np.random.Generator, params: HouseParams | None =
     return Scene(b.objects, meta, floor_z=0.0, lights=_lights(rng, plan, interior, height,
                                                                p.light_intensity),
                  ambient=float(rng.uniform(*p.ambient)), rooms=rooms, doorways=doorways)
+
+
+def _structure(rng: np.random.Generator, p: HouseParams, plan: FloorPlan) -> tuple:
+    """The house's drawn sizes and wall layout: (wall height, door height, interior wall
+    thickness (m), wall pieces, each room's interior rectangle, the plaster texture)."""
+    height = round(float(rng.uniform(*p.wall_height)), 3)
+    door_h = round(float(rng.uniform(*p.door_height)), 3)
+    t_in = round(float(rng.uniform(*p.interior_wall_thickness)), 3)
+    pieces = wall_pieces(plan, t_in, p.exterior_wall_thickness)
+    interior = _interior(plan, pieces)
+    return height, door_h, t_in, pieces, interior, Texture("plaster", mats.plaster_texture(rng))
+
+
+def _furnish_rooms(rng: np.random.Generator, rooms: list[Room], doorways: list[Doorway],
+                   furnish: FurnishParams, catalog, obstacles: dict | None = None
+                   ) -> tuple[list[SceneObject], list, dict[str, list[str]]]:
+    """Every room furnished in turn: the objects, the catalog models' licence records, and
+    per room the categories that did not fit. ``obstacles``: room name -> polygons already
+    standing there (world v2)."""
+    objects, licenses, report = [], [], {}
+    has_kitchen = any(r.room_type == "kitchen" for r in rooms)
+    for room in rooms:
+        objs, lic, unplaced = furnish_room(rng, room, doorways, furnish, catalog, has_kitchen,
+                                           obstacles=(obstacles or {}).get(room.name, ()))
+        objects.extend(objs)
+        licenses.extend(lic)
+        if unplaced:
+            report[room.name] = unplaced
+    return objects, licenses, report
 
 
 def _dedup(records: list) -> list:

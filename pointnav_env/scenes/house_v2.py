@@ -13,9 +13,9 @@ Added to a v1-style plan, every draw from the one generator:
   when its jar is absent; the scene metadata says which, and lists each photo's licence);
 * lights that vary by room: warm, cold, neutral and dim rooms, daylight at the windows.
 
-Every room stays reachable for the agent: a whole-house check (:mod:`reachability`) opens
-the door leaves of a room it finds cut off, then clears that room's clutter, and the house
-is drawn again if that does not do.
+Every room stays reachable for the agent: when a whole-house check (:mod:`reachability`)
+finds a room cut off, every door leaf is opened wide, then that room's clutter cleared, and
+the house is drawn again if that does not do.
 """
 
 from __future__ import annotations
@@ -29,15 +29,14 @@ from pointnav_env.scenes import materials as mats
 from pointnav_env.scenes.catalog_choice import HELD_OUT_LIBRARY, TRAIN_LIBRARIES
 from pointnav_env.scenes.floorplan import FloorPlanError, FloorPlanParams, generate_floor_plan
 from pointnav_env.scenes.house import (HouseParams, _build_floors, _build_walls, _Builder,
-                                       _dedup, _interior)
+                                       _dedup, _furnish_rooms, _structure)
 from pointnav_env.scenes.materials import SurfaceMaterial
-from pointnav_env.scenes.placement import FurnishParams, furnish_room
+from pointnav_env.scenes.placement import FurnishParams
 from pointnav_env.scenes.reachability import unreachable_rooms
 from pointnav_env.scenes.scene import Doorway, Room, Scene, SceneMetadata, SceneObject, Texture
 from pointnav_env.scenes.sweethome import textures as photos
 from pointnav_env.scenes.v2_features import (V2Params, corner_mesh, cut_corners, door_leaves,
                                              leaf_mesh, mood_lights, open_plan, room_moods)
-from pointnav_env.scenes.walls import wall_pieces
 
 V2_HOUSE = HouseParams(
     plan=FloorPlanParams(corridor_prob=0.6, corridor_width=(0.9, 1.3), extra_door_prob=0.45,
@@ -116,12 +115,7 @@ def _licences(objects: list[SceneObject], textures) -> list:
 
 def _try_house(rng, p: HouseParams, v: V2Params, catalog, textures) -> Scene | None:
     plan, openings = open_plan(rng, generate_floor_plan(rng, p.plan), v)
-    height = round(float(rng.uniform(*p.wall_height)), 3)
-    door_h = round(float(rng.uniform(*p.door_height)), 3)
-    t_in = round(float(rng.uniform(*p.interior_wall_thickness)), 3)
-    pieces = wall_pieces(plan, t_in, p.exterior_wall_thickness)
-    interior = _interior(plan, pieces)
-    plaster = Texture("plaster", mats.plaster_texture(rng))
+    height, door_h, t_in, pieces, interior, plaster = _structure(rng, p, plan)
     paint, floors, looks = _surfaces(rng, plan, v, p.material_variant, textures, plaster)
     b = _Builder()
     beams = {o.center: round(height - v.beam_depth, 3) for o in openings}
@@ -143,15 +137,8 @@ def _try_house(rng, p: HouseParams, v: V2Params, catalog, textures) -> Scene | N
     obstacles: dict[str, list[np.ndarray]] = {n: [t] for n, t in corners.items()}
     for leaf in leaves:
         obstacles.setdefault(leaf.room, []).append(leaf.footprint(v.leaf_thickness + 0.04))
-    furnished, licenses, report = [], [], {}
-    has_kitchen = any(r.room_type == "kitchen" for r in rooms)
-    for room in rooms:
-        objs, lic, unplaced = furnish_room(rng, room, doorways, p.furnish, catalog, has_kitchen,
-                                           obstacles=obstacles.get(room.name, ()))
-        furnished.extend(objs)
-        licenses.extend(lic)
-        if unplaced:
-            report[room.name] = unplaced
+    furnished, licenses, report = _furnish_rooms(rng, rooms, doorways, p.furnish, catalog,
+                                                 obstacles)
     leaf_objs = [SceneObject(f"door_leaf_{leaf.door}", "door",
                              leaf_mesh(leaf, door_h - 0.01, v.leaf_thickness, leaf_rgb),
                              room=leaf.room) for leaf in leaves]
@@ -179,8 +166,9 @@ def _try_house(rng, p: HouseParams, v: V2Params, catalog, textures) -> Scene | N
 
 def _keep_reachable(structure, furnished, leaf_objs, leaves, rooms, door_h, v: V2Params,
                     leaf_rgb) -> list[str] | None:
-    """Make every room reachable in place: open the leaves of cut-off rooms to 100 deg,
-    then clear their clutter. Returns what was done, or ``None`` if rooms stay cut off."""
+    """Make every room reachable in place: when a room is cut off, open every door leaf to
+    100 deg (a leaf can cut off a room it does not stand in), then clear the cut-off rooms'
+    clutter. Returns what was done, or ``None`` if rooms stay cut off."""
     fixes = []
     for step in ("open doors", "clear clutter"):
         stuck = unreachable_rooms(structure + furnished + leaf_objs, rooms, AGENT_RADIUS,
@@ -190,13 +178,10 @@ def _keep_reachable(structure, furnished, leaf_objs, leaves, rooms, door_h, v: V
         fixes.append(f"{step}: {', '.join(stuck)}")
         if step == "open doors":
             for k, leaf in enumerate(leaves):
-                if leaf.room in stuck or any(r.name in stuck for r in rooms
-                                             if r.name != leaf.room):
-                    wide = dataclasses.replace(leaf, angle_deg=100.0)
-                    leaves[k] = wide
-                    leaf_objs[k] = dataclasses.replace(
-                        leaf_objs[k], mesh=leaf_mesh(wide, door_h - 0.01, v.leaf_thickness,
-                                                     leaf_rgb))
+                leaves[k] = dataclasses.replace(leaf, angle_deg=100.0)
+                leaf_objs[k] = dataclasses.replace(
+                    leaf_objs[k], mesh=leaf_mesh(leaves[k], door_h - 0.01, v.leaf_thickness,
+                                                 leaf_rgb))
         else:
             furnished[:] = [o for o in furnished
                             if not (o.category == "clutter" and o.room in stuck)]

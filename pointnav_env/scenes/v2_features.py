@@ -29,7 +29,7 @@ class V2Params:
     open_min_edge: float = 2.0  # shared wall needed for an opening
     open_margin: float = 0.3  # wall kept at each end of an opening
     open_max_width: float = 4.5
-    beam_depth: float = (0.25)  # the beam left under the ceiling over an opening
+    beam_depth: float = 0.25  # the beam left under the ceiling over an opening
     door_leaf_prob: float = 0.85
     door_angle_deg: tuple[float, float] = (20.0, 110.0)
     leaf_thickness: float = 0.04
