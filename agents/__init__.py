@@ -1,1 +1,1 @@
-"""agents: see ARCHITECTURE in the README. Layering: experiments -> agents -> indolayout -> pointnav_env."""
+"""agents: see docs/design.md. Layering: experiments -> agents -> indolayout -> pointnav_env."""

@@ -31,7 +31,7 @@ odometry, ``python -m experiments.bench_pose``):
    deviations of one step's odometry noise from the odometry's prediction (Mahalanobis) is
    rejected and the prediction kept. Measured on ``train`` walks: 3 or 4 sigma reject good
    corrections and drift more; 6 sigma changes nothing there and rejects the rare wrong
-   matches of navigating agents (an 8 cm jump on a turn, README "Noisy PointNav").
+   matches of navigating agents (an 8 cm jump on a turn, docs/results.md "Noisy PointNav").
 6. **Manhattan heading** (``manhattan_gain`` > 0). Indoor walls, and the furniture standing
    along them, mostly run along two perpendicular directions. The first scan with enough
    structure fixes those directions in the start frame (the episode starts with no heading
@@ -72,7 +72,7 @@ from pointnav_env.local_maps import depth_points
 @dataclass(frozen=True)
 class DepthOdometryConfig:
     """Rules of :class:`DepthOdometry` (metres, degrees at this edge). Chosen on ``train``
-    houses with one-step matches (``/tmp``-free record: README, "Noisy PointNav")."""
+    houses with one-step matches (``/tmp``-free record: docs/results.md, "Noisy PointNav")."""
 
     max_range: float = 4.0            # m: farther points are too sparse at 128 px
     voxel: float = 0.02               # m: scan thinning grid

@@ -14,7 +14,7 @@ counts), so that it can learn when the volume is flat (a blank wall) and trust t
 
 A first version regressed the correction from the two rasters with a CNN; trained on the
 same pairs it did not learn in 2 epochs (held-out loss 0.996 against 1.0 for "no
-correction", README "Pose estimators"), so the network got the correlation built in.
+correction", docs/results.md "Pose estimators"), so the network got the correlation built in.
 
 Output: ``r`` = the true increment seen from the odometry's, ``true = compose(u, r)``,
 (forward m, left m, yaw rad), predicted in units of the odometry noise's per-step standard

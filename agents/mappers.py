@@ -41,7 +41,7 @@ import torch
 from indolayout.inference import predict, projection_from_classes
 from indolayout.models import MODELS, get_spec
 from indolayout.precision import resolve_precision
-from indolayout.weights import resolve_checkpoint
+from indolayout.weights import resolve_checkpoint, shipped_temperature
 from pointnav_env.conventions import CAMERA_HEIGHT, HFOV_DEG
 from pointnav_env.local_maps import visible_local_map
 
@@ -101,12 +101,17 @@ class LearnedMapper:
     """A trained layout model from a checkpoint path or a shipped name; resizes ``rgb`` to
     the model's input (area interpolation) and runs it at ``precision``: "auto" (bf16
     autocast where the CPU / GPU has native bf16, fp32 otherwise), "fp32" or "bf16"; the
-    resolved value is :attr:`precision`."""
+    resolved value is :attr:`precision`. ``temperature`` divides the logits before the
+    probabilities (:mod:`indolayout.temperature`); None: the shipped weights' fitted
+    ``temperature`` when the manifest has one, else 1 (a checkpoint path: 1)."""
 
     def __init__(self, name_or_path: str | Path, expect: str | None = None,
                  hfov_deg: float = HFOV_DEG, camera_height: float = CAMERA_HEIGHT,
-                 device: str = "cpu", precision: str = "auto") -> None:
+                 device: str = "cpu", precision: str = "auto",
+                 temperature: float | None = None) -> None:
         self.model, blob = resolve_checkpoint(name_or_path, expect=expect)
+        self.temperature = (shipped_temperature(str(name_or_path)) if temperature is None
+                            else float(temperature))
         self.model.to(device)
         self.precision = resolve_precision(precision, device)
         self.name = blob["class"]
@@ -130,7 +135,7 @@ class LearnedMapper:
             proj = projection_from_classes(torch.from_numpy(
                 self.depth.classes(observation).astype(np.int64))[None])
         probs, _ = predict(self.name, self.model, self._rgb(observation), proj,
-                           precision=self.precision)
+                           precision=self.precision, temperature=self.temperature)
         return probs[0].numpy()
 
 

@@ -6,7 +6,7 @@ sensor, A* plans on the planning map toward the goal, a local goal 0.25 m along 
 chosen and the local policy steers to it.
 
 Rules (OccAnt's navigator, OccAnt, ECCV 2020, with the details it leaves open chosen on
-``train`` houses; README "The agent"): 3 initial in-place turns (toward the goal's side); STOP when the estimated goal
+``train`` houses; docs/design.md "The agent"): 3 initial in-place turns (toward the goal's side); STOP when the estimated goal
 is within 0.15 m (OccAnt: 0.2; see ``NavigatorConfig.stop_distance``); the local goal is the
 farthest point of the plan within 1 m in a straight line of sight (OccAnt: 0.25 m along the
 plan; ``PlanConfig.local_goal_max = 0`` restores it); replan every 25 steps, when the local

@@ -1,5 +1,5 @@
 """The navigator's rules (:class:`NavigatorConfig`) and their overrides from the command line
-(:func:`navigator_config`); defaults chosen on ``train`` houses (README, "The agent")."""
+(:func:`navigator_config`); defaults chosen on ``train`` houses (docs/design.md, "The agent")."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ from pointnav_env.conventions import FORWARD_STEP, TURN_ANGLE_DEG
 
 @dataclass(frozen=True)
 class NavigatorConfig:
-    """The navigator's rules; defaults chosen on ``train`` houses (README, "The agent")."""
+    """The navigator's rules; defaults chosen on ``train`` houses (docs/design.md, "The agent")."""
 
     forward_step: float = FORWARD_STEP       # m, the env's
     turn_angle_deg: float = TURN_ANGLE_DEG   # the env's

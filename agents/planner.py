@@ -26,7 +26,7 @@ from pointnav_env.conventions import GridSpec
 
 @dataclass(frozen=True)
 class PlanConfig:
-    """Planning-map and A* rules. Chosen on ``train`` houses (README, "The agent")."""
+    """Planning-map and A* rules. Chosen on ``train`` houses (docs/design.md, "The agent")."""
 
     obstacle_threshold: float = 0.6   # obstacle = P(occ|exp) > t and P(exp) > t
     # clearance costmap (agents.costmap), cells of 0.05 m: blocked within 2 cells (0.1 m, the

@@ -14,7 +14,7 @@ Sources (the increment predicts, a match corrects):
   estimator keeps for itself, at its own estimates. A learned mapper's predicted map is
   neither matched nor matched against: its guesses (amodal cells, a wrong wall) move the
   estimate when they are matched against earlier guesses (``depth+scan`` with IndoLayout:
-  0.53 m median pose error at STOP, README "Noise").
+  0.53 m median pose error at STOP, docs/results.md "Noise").
 * ``depth+submap``: the depth odometry matched against a submap of its last
   :data:`SUBMAP_KEYFRAMES` keyframes' scans instead of the last keyframe alone
   (:class:`agents.depth_odometry.DepthOdometry`, step 4): fine 2 cm points, never a

@@ -1,1 +1,1 @@
-"""experiments: see ARCHITECTURE in the README. Layering: experiments -> agents -> indolayout -> pointnav_env."""
+"""experiments: see docs/design.md. Layering: experiments -> agents -> indolayout -> pointnav_env."""

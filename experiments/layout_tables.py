@@ -18,7 +18,6 @@ generalisation: nothing is tuned on them.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import sys
 from pathlib import Path
@@ -32,6 +31,7 @@ from indolayout.evaluate import evaluate_model
 from indolayout.models import MODELS as MODEL_SPECS
 from indolayout.precision import resolve_precision
 from indolayout.weights import shipped_path
+from pointnav_env.hashing import file_sha256
 from pointnav_env.provenance import write_json
 
 MODELS = ("ans", "occant", "indolayout", "occant_rgbd", "depth_rgb")  # the table's row order
@@ -64,7 +64,7 @@ def cached_eval(ckpt: Path, split: str, a: argparse.Namespace) -> dict[str, Any]
     """Evaluation of ``ckpt`` on ``split`` (from the cache when present). The cache is keyed
     by the checkpoint's sha256, the split's manifest hash (a regenerated split is evaluated
     again) and the sample count."""
-    sha = hashlib.sha256(ckpt.read_bytes()).hexdigest()[:16]
+    sha = file_sha256(ckpt)[:16]
     data_sha = dataset_hash(IndoSceneDataset(a.data, split))
     key = f"{sha}_{split.replace('/', '-')}_{data_sha}_{a.max_samples or 'all'}" + (
         "" if a.precision == "bf16" else f"_{a.precision}")  # bf16: the committed caches' key

@@ -107,6 +107,10 @@ def parse(argv: list[str] | None) -> PointNavConfig:
                    help="house generator: v1 (tidy rooms), v2 (open plans, door leaves, "
                         "clutter, angled corners, photographed surfaces, lights by room) or "
                         "v2_heldout (v2 in a look no training house has)")
+    p.add_argument("--weights", default="v1", choices=("v1", "v2"),
+                   help="which world's training the learned mappers' shipped weights come "
+                        "from: v1 (<name>.pt) or v2 (<name>_v2.pt, fine-tuned on world-v2 "
+                        "houses); --checkpoint NAME=PATH still overrides one mapper")
     p.add_argument("--num-scenes", type=int, default=None,
                    help="houses of the split to use (default 10; 20 with --mapper all)")
     p.add_argument("--episodes-per-difficulty", type=int, default=None,
@@ -195,6 +199,10 @@ def parse(argv: list[str] | None) -> PointNavConfig:
                          local_policies=a.local_policy or ["heuristic"], ppo=PPO_AGENT in a.agent,
                          ppo_deterministic=a.ppo_deterministic, precision=a.precision,
                          checkpoints=dict(kv.split("=", 1) for kv in a.checkpoint))
+    if a.weights != "v1":
+        for m in mappers:
+            if m in MAPPER_REGISTRY and MAPPER_REGISTRY[m].learned:
+                cfg.checkpoints.setdefault(m, f"{m}_{a.weights}")
     if a.episodes:
         cfg.episodes, cfg.scene_up, cfg.max_triangles = a.episodes, a.scene_up, a.max_triangles
         cfg.scenes_dir = a.scenes_dir or ""
@@ -219,6 +227,8 @@ def parse(argv: list[str] | None) -> PointNavConfig:
         tag += f"_pose{cfg.pose_estimator}"
     if cfg.sliding:
         tag += "_sliding"
+    if a.weights != "v1":
+        tag += f"_weights{a.weights}"
     if cfg.episodes:
         if cfg.world != "v1":
             p.error("--world picks the --split houses; a --episodes dataset brings its own scenes")
@@ -448,7 +458,7 @@ def main(argv: list[str] | None = None) -> int:
     if cfg.episodes_per_difficulty < 30 and not cfg.noise:
         print("The full comparison (30 episodes per difficulty on 20 val houses, every mapper): "
               "python -m experiments.pointnav --mapper all --workers 2 (30 per difficulty on "
-              "20 houses by default); results in results/pointnav/ (README, Results).")
+              "20 houses by default); results in results/pointnav/ (docs/results.md).")
     return 0
 
 

@@ -20,6 +20,7 @@ import numpy as np
 from agents.mappers import LEARNED, MAPPER_REGISTRY, Mapper, make_mapper
 from agents.navigator import Navigator, navigator_config
 from pointnav_env.episodes import PointNavEpisode
+from pointnav_env.hashing import file_sha256
 from pointnav_env.sensors import episode_start, pose_in_start_frame
 
 FOLLOWER = "follower"
@@ -86,8 +87,11 @@ def episode_seed(seed: int, episode: PointNavEpisode) -> int:
     return int.from_bytes(hashlib.sha256(key.encode()).digest()[:8], "little") >> 1
 
 
-def _file_sha256(path: str | Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+def _weights_sha256(name_or_path: str | Path) -> str:
+    """sha256 of a weights file, given as a path or as a shipped name (``indolayout_v2``)."""
+    from indolayout.weights import weights_file  # noqa: PLC0415
+
+    return file_sha256(weights_file(name_or_path))
 
 
 def agent_weights(name: str, checkpoints: dict[str, str]) -> dict[str, str]:
@@ -96,20 +100,24 @@ def agent_weights(name: str, checkpoints: dict[str, str]) -> dict[str, str]:
     policy. Empty for agents without trained parts (follower, oracle, depth)."""
     from agents.e2e import SHIPPED_E2E  # noqa: PLC0415
     from agents.learned_policy import SHIPPED  # noqa: PLC0415
-    from indolayout.weights import shipped_path  # noqa: PLC0415
+    from indolayout.weights import shipped_temperature  # noqa: PLC0415
 
     if name == FOLLOWER:
         return {}
     if name == PPO_AGENT:
-        return {"ppo": _file_sha256(checkpoints.get(PPO_AGENT) or SHIPPED_E2E)}
+        return {"ppo": _weights_sha256(checkpoints.get(PPO_AGENT) or SHIPPED_E2E)}
     mapper, _, policy = name.partition("@")
     out = {}
     if mapper.endswith(".pt"):
-        out["mapper"] = _file_sha256(mapper)
+        out["mapper"] = _weights_sha256(mapper)
     elif mapper in LEARNED:
-        out["mapper"] = _file_sha256(checkpoints.get(mapper) or shipped_path(mapper))
+        chosen = checkpoints.get(mapper) or mapper
+        out["mapper"] = _weights_sha256(chosen)
+        temperature = shipped_temperature(str(chosen))
+        if temperature != 1.0:  # a fitted temperature changes the agent
+            out["temperature"] = temperature
     if policy == "learned":
-        out["local_policy"] = _file_sha256(checkpoints.get("local_policy") or SHIPPED)
+        out["local_policy"] = _weights_sha256(checkpoints.get("local_policy") or SHIPPED)
     return out
 
 
@@ -124,7 +132,7 @@ def agent_fingerprint(name: str, spec: RunSpec) -> str:
     if name not in (FOLLOWER, PPO_AGENT) and spec.navigator.get("pose_estimator") == "learned":
         from agents.learned_pose import WEIGHTS as POSE_NET  # noqa: PLC0415 - torch
 
-        weights["pose_net"] = _file_sha256(POSE_NET) if POSE_NET.is_file() else None
+        weights["pose_net"] = _weights_sha256(POSE_NET) if POSE_NET.is_file() else None
     blob = {"agent": name, "weights": weights, "env": env,
             "navigator": {} if name in (FOLLOWER, PPO_AGENT) else spec.navigator, "max_steps": spec.max_steps, "seed": spec.seed,
             "precision": spec.precision, "ppo_deterministic": spec.ppo_deterministic,

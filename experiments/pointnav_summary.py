@@ -13,9 +13,9 @@ import numpy as np
 from agents.mappers import MAPPER_REGISTRY
 from experiments.pointnav_runner import FOLLOWER, PPO_AGENT
 from experiments.pointnav_stats import bootstrap_ci
+from pointnav_env.episode_types import DIFFICULTIES
 from indolayout.precision import cpu_description
 
-DIFFICULTIES = ("easy", "medium", "hard")
 LABELS = {FOLLOWER: "shortest-path follower", PPO_AGENT: "end-to-end PPO (RGB)",
           **{name: entry.label for name, entry in MAPPER_REGISTRY.items()}}
 

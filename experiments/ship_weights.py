@@ -17,6 +17,7 @@ from indolayout.checkpoints import load_checkpoint
 from indolayout.data.dataset import IndoSceneDataset
 from indolayout.evaluate import evaluate_model
 from indolayout.objectives import target_key
+from indolayout.precision import resolve_precision
 from indolayout.weights import ship, shipped_path, update_entry
 
 
@@ -42,7 +43,9 @@ def evaluate_and_ship(run: str | Path, name: str, command: str | None = None,
     model, blob = load_checkpoint(Path(run) / "best.pt")
     cfg = blob["meta"]["train_config"]
     ds = IndoSceneDataset(cfg["data_root"], cfg["val_split"], image_size=cfg["input_size"])
-    kw = {"batch_size": batch_size, "max_samples": max_samples, "progress": True}
+    # bf16 only where the hardware has it: emulated bf16 is ~10x slower than fp32
+    kw = {"batch_size": batch_size, "max_samples": max_samples, "progress": True,
+          "bf16": resolve_precision("auto") == "bf16"}
     res = evaluate_model(blob["class"], model, ds, target="layout",
                          desc=f"{name} {cfg['val_split']}", **kw)
     own = (evaluate_model(blob["class"], model, ds, target=target_key(blob["class"]),

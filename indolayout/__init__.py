@@ -1,1 +1,1 @@
-"""indolayout: see ARCHITECTURE in the README. Layering: experiments -> agents -> indolayout -> pointnav_env."""
+"""indolayout: see docs/design.md. Layering: experiments -> agents -> indolayout -> pointnav_env."""

@@ -50,9 +50,12 @@ def forward_logits(name: str, model: nn.Module, rgb: torch.Tensor,
     return model(rgb)
 
 
-def logits_to_probs(name: str, logits: torch.Tensor) -> torch.Tensor:
-    """Logits -> (B, 3, 128, 128) float32 probabilities over (unknown, occupied, free)."""
-    logits = logits.float()
+def logits_to_probs(name: str, logits: torch.Tensor, temperature: float = 1.0) -> torch.Tensor:
+    """Logits -> (B, 3, 128, 128) float32 probabilities over (unknown, occupied, free), of
+    ``logits / temperature`` (:mod:`indolayout.temperature`; 1: the logits as they are)."""
+    if not temperature > 0:
+        raise ValueError(f"temperature must be > 0, got {temperature}")
+    logits = logits.float() if temperature == 1.0 else logits.float() / float(temperature)
     if get_spec(name).three_class:
         return logits.softmax(1)
     p = torch.sigmoid(logits)
@@ -84,13 +87,15 @@ def check_rgb(rgb: torch.Tensor, input_size: int) -> None:
 @torch.no_grad()
 def predict(name: str, model: nn.Module, rgb: torch.Tensor,
             projection: torch.Tensor | None = None, bf16: bool | None = None,
-            precision: str = "auto") -> tuple[torch.Tensor, torch.Tensor]:
+            precision: str = "auto", temperature: float = 1.0
+            ) -> tuple[torch.Tensor, torch.Tensor]:
     """Eval-mode prediction: (probs (B, 3, 128, 128) float32, classes (B, 128, 128) int64).
     Checks the input's shape and range first.
 
     ``precision``: "auto" (bf16 autocast where the hardware has native bf16, else fp32;
     :func:`indolayout.precision.resolve_precision`), "fp32" or "bf16". ``bf16`` (the older
-    switch) overrides it when given: True = "bf16", False = "fp32"."""
+    switch) overrides it when given: True = "bf16", False = "fp32". ``temperature`` divides
+    the logits before the probabilities (:mod:`indolayout.temperature`); classes ignore it."""
     check_rgb(rgb, model.config.input_size)
     device = next(model.parameters()).device
     if bf16 is not None:
@@ -98,4 +103,4 @@ def predict(name: str, model: nn.Module, rgb: torch.Tensor,
     with autocast_context(device, precision):
         logits = forward_logits(name, model, rgb.to(device),
                                 None if projection is None else projection.to(device))
-    return logits_to_probs(name, logits), logits_to_classes(name, logits)
+    return logits_to_probs(name, logits, temperature), logits_to_classes(name, logits)

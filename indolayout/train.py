@@ -37,7 +37,7 @@ from tqdm import tqdm
 from indolayout import distributed as dist_utils
 from indolayout.checkpoints import (build_checkpoint_model, read_checkpoint, save_checkpoint,
                                     unpack_state)
-from indolayout.data.dataset import IndoSceneDataset, dataset_hash
+from indolayout.data.dataset import AUGMENTS, IndoSceneDataset, dataset_hash
 from indolayout.evaluate import evaluate_model
 from indolayout.models import (PatchDiscriminator, build_model, get_spec,
                                load_torchvision_weights)
@@ -78,7 +78,8 @@ class Trainer:
         torch.manual_seed(cfg.seed)
         self.train_ds = IndoSceneDataset(cfg.data_root, cfg.train_split,
                                          image_size=cfg.input_size, augment=cfg.augment,
-                                         seed=cfg.seed)
+                                         seed=cfg.seed,
+                                         augment_params=AUGMENTS[cfg.augment_look])
         self.val_ds = IndoSceneDataset(cfg.data_root, cfg.val_split, image_size=cfg.input_size)
         self.precision = resolve_precision(cfg.precision, self.device)
         last = self.out / "last.pt"

@@ -33,6 +33,7 @@ class TrainConfig:
     discriminator: bool = True
     boundary: bool = True
     augment: bool = True
+    augment_look: str = "standard"  # a key of indolayout.data.dataset.AUGMENTS
     seed: int = 0
     workers: int = 1
     val_every: int = 250
@@ -58,6 +59,11 @@ class TrainConfig:
                                                and self.boundary):
             raise ValueError("the ablation switches (no attention / discriminator / boundary) "
                              "apply to indolayout only")
+        from indolayout.data.dataset import AUGMENTS  # noqa: PLC0415
+
+        if self.augment_look not in AUGMENTS:
+            raise ValueError(f"unknown augment_look {self.augment_look!r}; valid: "
+                             f"{', '.join(AUGMENTS)}")
         if self.precision not in PRECISIONS:
             raise ValueError(f"unknown precision {self.precision!r}; valid: "
                              f"{', '.join(PRECISIONS)}")
@@ -93,9 +99,10 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 RESUME_KEYS = ("model", "train_split", "val_split", "input_size", "batch_size", "lr", "seed",
                "attention", "discriminator", "boundary", "augment", "weight_decay", "encoder",
-               "token_grid")
+               "token_grid", "augment_look")
 # what runs saved before a key existed were trained with
-RESUME_LEGACY: dict[str, Any] = {"encoder": "resnet18", "token_grid": None}
+RESUME_LEGACY: dict[str, Any] = {"encoder": "resnet18", "token_grid": None,
+                                 "augment_look": "standard"}
 
 
 def get_train_config(preset: str = "cpu", **overrides: Any) -> TrainConfig:

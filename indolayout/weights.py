@@ -10,14 +10,14 @@ manifest hash, the code version, the val metrics and the file's sha256.
 
 from __future__ import annotations
 
-import hashlib
 import json
 from pathlib import Path
 from typing import Any
 
 import torch
 
-from indolayout.checkpoints import CheckpointError, load_checkpoint, read_checkpoint, save_checkpoint
+from indolayout.checkpoints import CheckpointError, load_checkpoint, save_checkpoint
+from pointnav_env.hashing import file_sha256
 from pointnav_env.provenance import code_version, write_json
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
@@ -30,8 +30,7 @@ def read_manifest(folder: Path = WEIGHTS_DIR) -> dict[str, dict[str, Any]]:
     return json.loads(path.read_text())["weights"] if path.exists() else {}
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+_sha256 = file_sha256
 
 
 def shipped_path(name: str, folder: Path = WEIGHTS_DIR, verify: bool = True) -> Path:
@@ -53,13 +52,18 @@ def shipped_path(name: str, folder: Path = WEIGHTS_DIR, verify: bool = True) -> 
     return path
 
 
+def weights_file(name_or_path: str | Path, folder: Path = WEIGHTS_DIR) -> Path:
+    """The file of a checkpoint path (``.pt``, or any existing file) or of a shipped name."""
+    p = Path(name_or_path)
+    if p.suffix == ".pt" or p.is_file():
+        return p
+    return shipped_path(str(name_or_path), folder)
+
+
 def resolve_checkpoint(name_or_path: str | Path, expect: str | None = None,
                        folder: Path = WEIGHTS_DIR) -> tuple[torch.nn.Module, dict[str, Any]]:
     """(model in eval mode, checkpoint dict) from a path, or from a shipped name."""
-    p = Path(name_or_path)
-    if p.suffix == ".pt" or p.is_file():
-        return load_checkpoint(p, expect=expect)
-    return load_checkpoint(shipped_path(str(name_or_path), folder), expect=expect)
+    return load_checkpoint(weights_file(name_or_path, folder), expect=expect)
 
 
 def load_mapper(name: str, device: str | torch.device = "cpu", folder: Path = WEIGHTS_DIR
@@ -107,18 +111,16 @@ def _pretrained_encoder(cfg: dict[str, Any]) -> bool:
     return cfg.get("encoder") == "efficientnet_lite0" and cfg.get("encoder_pretrained") is not False
 
 
+def shipped_temperature(name: str, folder: Path = WEIGHTS_DIR) -> float:
+    """The temperature fitted for shipped weights ``name`` (manifest field ``temperature``,
+    :mod:`indolayout.temperature`); 1.0 when none was fitted or ``name`` is not shipped."""
+    entry = read_manifest(folder).get(name, {}) if not name.endswith(".pt") else {}
+    return float(entry.get("temperature", {}).get("value", 1.0))
+
+
 def update_entry(name: str, folder: Path = WEIGHTS_DIR, **fields: Any) -> dict[str, Any]:
     """Add ``fields`` to the manifest entry of ``name``; returns the entry."""
     manifest = read_manifest(folder)
     manifest[name].update(fields)
     write_json(folder / "manifest.json", {"format": "indolayout-weights-v1", "weights": manifest})
     return manifest[name]
-
-
-def verify_all(folder: Path = WEIGHTS_DIR) -> list[str]:
-    """Names of shipped weights whose file loads and matches its sha256 (raises otherwise)."""
-    names = []
-    for name in read_manifest(folder):
-        read_checkpoint(shipped_path(name, folder))
-        names.append(name)
-    return names

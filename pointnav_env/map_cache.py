@@ -21,7 +21,8 @@ from typing import Any
 import numpy as np
 
 from pointnav_env.conventions import GridSpec
-from pointnav_env.provenance import file_sha256, write_atomic
+from pointnav_env.hashing import file_sha256
+from pointnav_env.provenance import write_atomic
 from pointnav_env.topdown import TopDownMaps
 
 MAPS_VERSION = 1

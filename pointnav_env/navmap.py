@@ -91,8 +91,16 @@ class NavMap:
 
     def is_navigable(self, xy) -> bool:
         """Whether the world point (x, y) lies on a navigable cell."""
-        r, c = self._cell(xy)
-        return bool(self.grid.contains(np.array([r, c])) and self.navigable[r, c])
+        return bool(self.navigable_at(np.asarray(xy, float)[None, :2])[0])
+
+    def navigable_at(self, xy: np.ndarray) -> np.ndarray:
+        """(N,) bool: whether each world point of (N, 2) [x, y] (m) lies on a navigable cell
+        (points off the grid are not)."""
+        rc = self.grid.world_to_cell(xy)
+        inside = self.grid.contains(rc)
+        out = np.zeros(len(rc), dtype=bool)
+        out[inside] = self.navigable[rc[inside, 0], rc[inside, 1]]
+        return out
 
     def island_of(self, xy) -> int:
         """Island label of the point (0 if not navigable)."""

@@ -99,17 +99,6 @@ def write_atomic(path: str | Path, data: bytes | str) -> Path:
     return path
 
 
-def file_sha256(path: str | Path, chunk: int = 1 << 22) -> str:
-    """Hex sha256 of a file's bytes, read in chunks (scans are hundreds of MB)."""
-    import hashlib  # noqa: PLC0415
-
-    h = hashlib.sha256()
-    with Path(path).open("rb") as f:
-        while block := f.read(chunk):
-            h.update(block)
-    return h.hexdigest()
-
-
 def write_json(path: str | Path, obj: Any) -> Path:
     """:func:`write_atomic` of ``obj`` as indented JSON."""
     return write_atomic(path, json.dumps(obj, indent=2, default=str) + "\n")

@@ -308,8 +308,3 @@ class Renderer:
         state = self.__dict__.copy()
         state["_pr"], state["_cam_node"], state["_chunks"] = None, None, []  # GL objects
         return state
-
-
-def release_gl() -> None:
-    """Release the process's GL context now (it is also released at exit)."""
-    _SharedGL.release()

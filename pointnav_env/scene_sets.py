@@ -73,16 +73,6 @@ def split_scene_ids(split: str, num_scenes: int | None = None, world: str = "v1"
     return [house_id(SPLIT_SEED_OFFSETS[split] + i, world) for i in range(n)]
 
 
-def split_of(scene_id: str) -> str | None:
-    """The split a procedural house belongs to, ``None`` for scene files."""
-    parsed = parse_house_id(scene_id)
-    if parsed is None:
-        return None
-    seed = parsed[1]
-    return max((s for s in SPLITS if seed >= SPLIT_SEED_OFFSETS[s]),
-               key=lambda s: SPLIT_SEED_OFFSETS[s])
-
-
 @dataclass(frozen=True)
 class SceneFileOptions:
     """How scene files (not procedural houses) are read; see

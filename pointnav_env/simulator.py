@@ -73,11 +73,12 @@ def advance(navmap, x: float, y: float, dx: float, dy: float, step: float
     first sub-step that leaves ``navmap``'s navigable cells. Returns (x, y, collided)."""
     dist = math.hypot(dx, dy)
     n = max(1, int(math.ceil(dist / step)))
-    for k in range(1, n + 1):
-        nx, ny = x + dx * k / n, y + dy * k / n
-        if not navmap.is_navigable((nx, ny)):
-            return x + dx * (k - 1) / n, y + dy * (k - 1) / n, True
-    return x + dx, y + dy, False
+    k = np.arange(1, n + 1, dtype=np.float64)  # every sub-step end at once (one lookup)
+    ok = navmap.navigable_at(np.stack([x + dx * k / n, y + dy * k / n], axis=-1))
+    if ok.all():
+        return x + dx, y + dy, False
+    first = int(np.argmin(ok))  # sub-step first + 1 is the first to leave the navigable cells
+    return x + dx * first / n, y + dy * first / n, True
 
 
 class Simulator:

@@ -201,3 +201,16 @@ def test_downsample_obs_areas_rgb_and_point_samples_depth():
     np.testing.assert_array_equal(out["depth"][..., 0], [[5, 7], [13, 15]])
     assert out["local_map"] is labels
     assert downsample_obs({"rgb": rgb}, 1)["rgb"] is rgb
+
+
+def test_v2_split_records_v2_houses_under_their_ids(tmp_path):
+    cfg = dataclasses.replace(TINY, houses_per_split={"main_v2/select": 1})
+    man = generate_dataset(cfg, tmp_path, ["main_v2/select"], progress=False)["main_v2/select"]
+    assert man["config"]["world"] == "v2"
+    folder = next(split_dir(tmp_path, "main_v2/select").glob("house_*"))
+    info = fmt.read_house_json(folder)
+    seed = get_split("main_v2/select").house_seeds(1)[0]
+    assert info["scene_id"] == f"house_v2/{seed}" and info["num_frames"] > 0
+    v1 = generate_dataset(dataclasses.replace(TINY, houses_per_split={"main/select": 1}),
+                          tmp_path, ["main/select"], progress=False)["main/select"]
+    assert "world" not in v1["config"]  # v1 manifests are written as before

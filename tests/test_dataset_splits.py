@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
-from indolayout.data.splits import DATASET_SPLITS, HELD_OUT_LIBRARY, get_split
+from indolayout.data.splits import DATASET_SPLITS, HELD_OUT_LIBRARY, DatasetSplit, get_split
 from pointnav_env.scene_sets import SPLIT_SEED_OFFSETS
 from pointnav_env.scenes import materials as mats
 from pointnav_env.scenes.floorplan import generate_floor_plan
@@ -36,16 +36,31 @@ def test_split_sizes_follow_their_roles():
 def test_shifted_split_holds_out_a_library_and_materials():
     for key, s in DATASET_SPLITS.items():
         libs = s.params.furnish.catalog_libraries
-        if key == "shifted/val":
+        if key in ("shifted/val", "heldout_v2/val"):
             assert libs == (HELD_OUT_LIBRARY,) and s.params.material_variant == "shifted"
+            assert s.held_out and s.subset == "val"
         else:
             assert HELD_OUT_LIBRARY not in libs and s.params.material_variant == "standard"
+            assert not s.held_out
     assert not set(mats.SHIFTED_WALL_PAINTS) & set(mats.WALL_PAINTS)
     shifted = generate_house(get_split("shifted/val").house_seeds(1)[0], get_split("shifted/val").params)
     kinds = {o.texture.name.split(":")[1] for o in shifted.by_category("floor")}
     assert kinds <= {"diagonal_wood", "checker", "terrazzo"}
     standard = generate_house(1, HouseParams())
     assert {o.texture.name.split(":")[1] for o in standard.by_category("floor")} <= set(mats.FLOOR_KINDS)
+
+
+def test_v2_splits_build_v2_houses_under_v2_ids(tmp_path):
+    worlds = {k: s.world for k, s in DATASET_SPLITS.items()}
+    assert {k for k, w in worlds.items() if w != "v1"} == {
+        "main_v2/train", "main_v2/val", "nav_v2/train", "nav_v2/val", "heldout_v2/val",
+        "main_v2/select"}
+    assert worlds["heldout_v2/val"] == "v2_heldout"
+    s = get_split("main_v2/train")
+    v2 = generate_house(s.house_seeds(1)[0], s.params, world="v2")
+    assert v2.by_category("door") and v2.metadata.params["world"] == "v2"
+    with pytest.raises(ValueError, match="world"):
+        DatasetSplit("x", "train", 30_000_000, s.params, world="v3")
 
 
 def test_unknown_split_and_variant():

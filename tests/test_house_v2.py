@@ -252,3 +252,14 @@ def test_records_of_changed_v2_houses_are_not_resumed():
     plain = agent_fingerprint("follower", spec)
     assert agent_fingerprint("follower", RunSpec({"split": "val"}, {}, 0, 500, scenes=v2)) != plain
     assert agent_fingerprint("follower", RunSpec({"split": "val"}, {}, 0, 500, scenes="")) == plain
+
+
+def test_weights_v2_points_learned_mappers_at_their_v2_weights():
+    from experiments.pointnav import parse
+
+    cfg = parse(["--world", "v2", "--weights", "v2", "--mapper", "indolayout", "--mapper",
+                 "oracle", "--mapper", "ans", "--checkpoint", "ans=runs/x/best.pt"])
+    assert cfg.checkpoints == {"indolayout": "indolayout_v2", "ans": "runs/x/best.pt"}
+    assert cfg.out == "results/pointnav/world_v2/indolayout+oracle+ans_weightsv2"
+    plain = parse(["--world", "v2", "--mapper", "indolayout"])
+    assert plain.checkpoints == {} and plain.out == "results/pointnav/world_v2/indolayout"

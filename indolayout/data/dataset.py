@@ -55,33 +55,52 @@ from indolayout.data.format import (FORMAT, LABEL_SCALE, CorruptSampleError,
 from indolayout.data.houses import (MAKE_HINT, HouseRecord, find_split_folders, load_houses,
                                     verify_houses)
 
-__all__ = ["FORMAT", "LABEL_SCALE", "MAKE_HINT", "AugmentParams", "CorruptSampleError",
-           "DatasetIntegrityError", "EpochShuffleSampler", "HouseRecord", "IndoSceneDataset",
-           "color_jitter", "find_split_folders", "load_houses", "make_loader", "read_depth",
-           "read_label", "read_rgb", "sha256_file", "verify_houses"]
+__all__ = ["AUGMENTS", "FORMAT", "LABEL_SCALE", "MAKE_HINT", "AugmentParams",
+           "CorruptSampleError", "DatasetIntegrityError", "EpochShuffleSampler", "HouseRecord",
+           "IndoSceneDataset", "color_jitter", "find_split_folders", "load_houses",
+           "make_loader", "read_depth", "read_label", "read_rgb", "sha256_file", "verify_houses"]
 
 # --- augmentation -------------------------------------------------------------------------
 
 @dataclass(frozen=True)
 class AugmentParams:
     """Train-time augmentation. Jitter factors are drawn uniformly in ``[1 - a, 1 + a]``;
-    the hue shift in ``[-hue, hue]`` turns (fractions of the colour circle)."""
+    the hue shift in ``[-hue, hue]`` turns (fractions of the colour circle); ``cast`` scales
+    each colour channel by its own factor in ``[1 - cast, 1 + cast]`` (a tinted light);
+    ``gamma`` raises the image to a power drawn log-uniformly in ``[1/gamma, gamma]`` (a dim
+    or washed-out room). ``cast`` and ``gamma`` at 0 and 1 draw nothing, so the default
+    draws stay what they were before they existed."""
 
     flip_prob: float = 0.5
     brightness: float = 0.2
     contrast: float = 0.2
     saturation: float = 0.2
     hue: float = 0.02
+    cast: float = 0.0
+    gamma: float = 1.0
+
+
+AUGMENTS: dict[str, AugmentParams] = {
+    "standard": AugmentParams(),
+    # the lights and surfaces of world v2 vary far more than v1's: tinted moods (warm, cold,
+    # sodium-like), dim rooms, bright windows
+    "look": AugmentParams(brightness=0.4, contrast=0.3, saturation=0.4, hue=0.05, cast=0.15,
+                          gamma=1.5),
+}
+"""Named augmentation settings (:attr:`indolayout.train_config.TrainConfig.augment_look`)."""
 
 
 def color_jitter(rgb: np.ndarray, rng: np.random.Generator, p: AugmentParams) -> np.ndarray:
-    """Brightness, contrast, saturation, hue (in this order) of (H, W, 3) float32 in [0, 1].
+    """Brightness, contrast, saturation, hue, colour cast, gamma (in this order) of (H, W, 3)
+    float32 in [0, 1].
 
     The four factors are drawn from ``rng`` whatever their use, so the draw count is fixed;
     a step whose factor is exactly neutral is skipped (the image comes back bit-identical)."""
     b, c, s = rng.uniform(1 - np.array([p.brightness, p.contrast, p.saturation]),
                           1 + np.array([p.brightness, p.contrast, p.saturation]))
     h = rng.uniform(-p.hue, p.hue)
+    gains = rng.uniform(1 - p.cast, 1 + p.cast, 3).astype(np.float32) if p.cast else None
+    power = float(np.exp(rng.uniform(-1, 1) * np.log(p.gamma))) if p.gamma != 1.0 else 1.0
     luma = np.array([0.299, 0.587, 0.114], dtype=np.float32)
     out = rgb
     if b != 1.0:
@@ -96,6 +115,10 @@ def color_jitter(rgb: np.ndarray, rng: np.random.Generator, p: AugmentParams) ->
         hsv = cv2.cvtColor(out, cv2.COLOR_RGB2HSV)  # float32: H in [0, 360)
         hsv[..., 0] = np.mod(hsv[..., 0] + np.float32(h * 360.0), 360.0)
         out = np.clip(cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB), 0.0, 1.0)
+    if gains is not None:
+        out = np.clip(out * gains, 0.0, 1.0)
+    if power != 1.0:
+        out = np.power(out, np.float32(power))
     return out.astype(np.float32, copy=False)
 
 

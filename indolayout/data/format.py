@@ -32,6 +32,7 @@ import cv2
 import numpy as np
 
 from pointnav_env.conventions import FREE, LOCAL_MAP_SIZE, OCCUPIED, UNKNOWN
+from pointnav_env.hashing import file_sha256
 
 FORMAT = "indoscene-v1"
 LABEL_SCALE = 127
@@ -218,12 +219,7 @@ def _bad(path: Path, img: np.ndarray | None, want: str) -> str:
 
 
 # --- checksums ----------------------------------------------------------------------------
-def sha256_file(path: str | Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+sha256_file = file_sha256  # the dataset's name for the project's one checksum
 
 
 def folder_checksums(folder: str | Path, exclude: tuple[str, ...] = (HOUSE_JSON,)

@@ -38,6 +38,7 @@ from indolayout.data.navwalk import NavigationWalker, NavWalkConfig
 from indolayout.data.splits import DATASET_SPLITS, DatasetSplit, get_split
 from pointnav_env.conventions import UNKNOWN
 from pointnav_env.provenance import provenance, write_json
+from pointnav_env.scene_sets import house_id
 
 FILTER_RULES = ("near_obstacle", "low_depth_variance", "mostly_unknown")
 
@@ -114,12 +115,18 @@ PRESETS: dict[str, DatasetConfig] = {
     # frames (107-250 measured), a small one ~100
     "cpu": DatasetConfig(
         "cpu", 128, {"main/train": 70, "main/val": 12, "small/train": 30, "small/val": 8,
-                     "large/val": 6, "shifted/val": 8, "nav/train": 30, "nav/val": 6},
+                     "large/val": 6, "shifted/val": 8, "nav/train": 30, "nav/val": 6,
+                     "main_v2/train": 40, "main_v2/val": 10, "nav_v2/train": 16,
+                     "nav_v2/val": 4, "heldout_v2/val": 10, "main_v2/select": 6,
+                     "main/select": 6},
         frames_per_house=250, record_every=2),
     # the thesis' order: Gibson 4+ 72 / 12 scenes, ~18k / 3k images at 512 x 512
     "paper": DatasetConfig(
         "paper", 512, {"main/train": 72, "main/val": 12, "small/train": 25, "small/val": 5,
-                       "large/val": 11, "shifted/val": 20, "nav/train": 30, "nav/val": 6},
+                       "large/val": 11, "shifted/val": 20, "nav/train": 30, "nav/val": 6,
+                       "main_v2/train": 72, "main_v2/val": 12, "nav_v2/train": 30,
+                       "nav_v2/val": 6, "heldout_v2/val": 20, "main_v2/select": 8,
+                       "main/select": 8},
         frames_per_house=256,
         record_every=2, render_scale=1),
     # tests and smoke runs
@@ -173,6 +180,8 @@ def split_config(config: DatasetConfig, split: DatasetSplit, catalog_resolved: s
         d["source"] = split.source
     d.update(num_houses=config.num_houses(split.key), catalog_resolved=catalog_resolved,
              house_params=split.params.to_dict())
+    if split.world != "v1":  # v1 manifests stay as they were written
+        d["world"] = split.world
     return json.loads(json.dumps(d, default=str))  # tuples -> lists, as read back
 
 
@@ -213,8 +222,9 @@ def build_house(key: str, seed: int, config: DatasetConfig, folder: str | Path,
     if tmp.exists():
         shutil.rmtree(tmp)
     tmp.mkdir(parents=True)
-    scene = generate_house(seed, split.params, catalog=open_catalog_or_none(catalog_resolved))
-    scene_id = f"house/{seed}"
+    scene = generate_house(seed, split.params, catalog=open_catalog_or_none(catalog_resolved),
+                           world=split.world)
+    scene_id = house_id(seed, split.world)
     env = make_house_env(scene_id, scene, image_size=config.image_size * config.render_scale)
     counts = dict.fromkeys(FILTER_RULES, 0)
     filtered = split.source == "explore"

@@ -13,9 +13,18 @@ split         subsets       role
                             PointNav-like walks (:mod:`indolayout.data.navwalk`: detours,
                             spins, walls right in front of the camera, collisions) and **not
                             filtered**: the views a navigating agent sees
+``main_v2``   train, val    ``main``'s role on world-v2 houses (door leaves, clutter, open
+                            plans, cut corners, photographed surfaces, lights by room)
+``nav_v2``    train, val    ``nav``'s role on world-v2 houses
+``heldout_v2`` val          world v2 in its held-out look (``v2_heldout``): furniture,
+                            photographs, paints and light moods no training house uses
+``*/select``  select        ``main`` and ``main_v2`` houses of the training distribution set
+                            aside for choices (checkpoints, augmentation): train-side data,
+                            so that ``val`` stays for reporting
 ============  ============  ==============================================================
 
-Each split has a frame ``source``: ``"explore"`` (the thesis' coverage exploration plus its
+Each split has a house generator version (``world``, one of
+:data:`pointnav_env.scenes.house.WORLDS`) and a frame ``source``: ``"explore"`` (the thesis' coverage exploration plus its
 sample filters) or ``"navigation"`` (the unfiltered navigation walk).
 
 Every (split, subset) owns a disjoint range of house seeds, so no house is in two splits,
@@ -29,7 +38,8 @@ from dataclasses import dataclass
 
 from pointnav_env.scenes.catalog_choice import HELD_OUT_LIBRARY, TRAIN_LIBRARIES
 from pointnav_env.scenes.floorplan import FloorPlanParams
-from pointnav_env.scenes.house import HouseParams
+from pointnav_env.scenes.house import WORLDS, HouseParams
+from pointnav_env.scenes.house_v2 import V2_HELDOUT_HOUSE, V2_HOUSE
 from pointnav_env.scenes.placement import FurnishParams
 
 FRAME_SOURCES = ("explore", "navigation")
@@ -44,11 +54,19 @@ class DatasetSplit:
     seed_offset: int
     params: HouseParams
     source: str = "explore"  # "explore" | "navigation" (see the module docstring)
+    world: str = "v1"  # the house generator version (pointnav_env.scenes.house.WORLDS)
 
     def __post_init__(self) -> None:
         if self.source not in FRAME_SOURCES:
             raise ValueError(f"unknown frame source {self.source!r}; valid: "
                              f"{', '.join(FRAME_SOURCES)}")
+        if self.world not in WORLDS:
+            raise ValueError(f"unknown world {self.world!r}; valid: {', '.join(WORLDS)}")
+
+    @property
+    def held_out(self) -> bool:
+        """Whether the split's furniture and surfaces are held out of every training split."""
+        return self.params.material_variant == "shifted"
 
     @property
     def key(self) -> str:
@@ -83,6 +101,13 @@ DATASET_SPLITS: dict[str, DatasetSplit] = {
                      _params(_MAIN, (HELD_OUT_LIBRARY,), variant="shifted")),
         DatasetSplit("nav", "train", 16_000_000, _params(_MAIN, TRAIN_LIBRARIES), "navigation"),
         DatasetSplit("nav", "val", 17_000_000, _params(_MAIN, TRAIN_LIBRARIES), "navigation"),
+        DatasetSplit("main_v2", "train", 18_000_000, V2_HOUSE, world="v2"),
+        DatasetSplit("main_v2", "val", 19_000_000, V2_HOUSE, world="v2"),
+        DatasetSplit("nav_v2", "train", 20_000_000, V2_HOUSE, "navigation", "v2"),
+        DatasetSplit("nav_v2", "val", 21_000_000, V2_HOUSE, "navigation", "v2"),
+        DatasetSplit("heldout_v2", "val", 22_000_000, V2_HELDOUT_HOUSE, world="v2_heldout"),
+        DatasetSplit("main_v2", "select", 23_000_000, V2_HOUSE, world="v2"),
+        DatasetSplit("main", "select", 24_000_000, _params(_MAIN, TRAIN_LIBRARIES)),
     )
 }
 

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from pointnav_env.conventions import FREE, MAP_CLASS_NAMES, OCCUPIED, UNKNOWN
+from pointnav_env.hashing import file_sha256
 from pointnav_env.provenance import write_atomic
 
 from .dataset import IndoSceneDataset, find_split_folders
@@ -77,7 +78,7 @@ def split_stats(dataset: IndoSceneDataset, progress: bool = False) -> dict[str, 
 
 
 def _sha(path: Path) -> str | None:
-    return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+    return file_sha256(path) if path.is_file() else None
 
 
 def dataset_stats(root: str | Path, split: str | None = None, progress: bool = False

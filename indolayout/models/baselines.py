@@ -20,7 +20,7 @@ or the ImageNet-pretrained EfficientNet-Lite0); the 1x1 convolutions that take i
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any
 
 import torch
@@ -197,7 +197,3 @@ def two_channel_to_classes(logits: torch.Tensor, threshold: float = 0.5) -> torc
     out[explored] = 2
     out[occupied] = 1
     return out
-
-
-def config_dict(model: nn.Module) -> dict[str, Any]:
-    return asdict(model.config)
