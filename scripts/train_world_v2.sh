@@ -3,10 +3,11 @@
 # train splits (checkpoints chosen on main_v2/select, train-side houses), then shipped as
 # indolayout/weights/<model>_v2.pt (SHIP=0: not shipped). Resumable: rerun it after an
 # interruption.
-#   bash scripts/train_world_v2.sh [STEPS] [AUGMENT_LOOK] [MODELS...]
+#   bash scripts/train_world_v2.sh [STEPS=300] [AUGMENT_LOOK=standard] [MODELS...]
+# (300 steps and the standard look were chosen on main_v2/select: docs/world_v2.md).
 set -euo pipefail
-steps=${1:-1000}
-look=${2:-look}
+steps=${1:-300}
+look=${2:-standard}
 shift $(( $# > 2 ? 2 : $# )) || true
 models=("$@")
 [ ${#models[@]} -eq 0 ] && models=(indolayout ans occant occant_rgbd)
