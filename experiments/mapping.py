@@ -23,33 +23,42 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from agents.global_map import GlobalMapConfig, global_grid, probs_to_channels, register
+from agents.global_map import (
+    GlobalMapConfig,
+    explored_cells,
+    global_grid,
+    obstacle_mask,
+    probs_to_channels,
+    register,
+)
 from agents.mappers import make_mapper, one_hot
 from experiments.report import write_table
 from indolayout.data.dataset import IndoSceneDataset
+from indolayout.metrics import LayoutMetrics
+from pointnav_env.conventions import FREE, OCCUPIED, UNKNOWN
 from pointnav_env.sensors import pose_in_start_frame
 
 COLOURS = {"unknown": (200, 200, 200), "occupied": (50, 50, 50), "free": (245, 245, 240)}
 
 
-def map_classes(global_map: np.ndarray) -> np.ndarray:
-    """(2, H, W) channels -> (H, W) classes: explored = P(exp) > 0.5; occupied = explored
-    and P(occ | exp) > 0.5; free = explored otherwise; unknown elsewhere."""
-    explored = global_map[1] > 0.5
-    out = np.zeros(explored.shape, np.uint8)
-    out[explored] = 2
-    out[explored & (global_map[0] > 0.5)] = 1
+def map_classes(global_map: np.ndarray, threshold: float = GlobalMapConfig.threshold
+                ) -> np.ndarray:
+    """(2, H, W) channels -> (H, W) classes by the agent's own rule (:mod:`agents.global_map`):
+    free where :func:`explored_cells`, occupied where :func:`obstacle_mask`, unknown elsewhere."""
+    out = np.full(global_map.shape[1:], UNKNOWN, np.uint8)
+    out[explored_cells(global_map, threshold)] = FREE
+    out[obstacle_mask(global_map, threshold)] = OCCUPIED
     return out
 
 
 def map_scores(pred: np.ndarray, truth: np.ndarray) -> dict[str, float]:
-    """IoU per class over the cells either map explored, and explored-area IoU."""
+    """(H, W) class maps -> the layout metrics (:class:`indolayout.metrics.LayoutMetrics`:
+    IoU, F1, boundary IoU per class; unknown cells belong to neither class) and the
+    explored-area IoU."""
+    metrics = LayoutMetrics()
+    metrics.update(pred, truth)
+    out = {k: v for k, v in metrics.compute().items() if k != "samples"}
     known = (pred > 0) | (truth > 0)
-    out = {}
-    for name, c in (("occupied", 1), ("free", 2)):
-        p, t = (pred == c) & known, (truth == c) & known
-        out[f"iou_{name}"] = float((p & t).sum() / max((p | t).sum(), 1))
-    out["iou_mean"] = (out["iou_occupied"] + out["iou_free"]) / 2
     out["iou_explored"] = float(((pred > 0) & (truth > 0)).sum() / max(known.sum(), 1))
     return out
 
@@ -101,7 +110,8 @@ def map_house(mapper, ds: IndoSceneDataset, indices: list[int], cfg: GlobalMapCo
                "local_map": item["layout"].numpy().astype(np.uint8)}
         pred_map = register(pred_map, probs_to_channels(mapper.predict(obs)), pose, cfg)
         true_map = register(true_map, probs_to_channels(one_hot(obs["local_map"])), pose, cfg)
-    return map_classes(pred_map), map_classes(true_map), np.array(traj)
+    return (map_classes(pred_map, cfg.threshold), map_classes(true_map, cfg.threshold),
+            np.array(traj))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -112,7 +122,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--split", default="main/val")
     p.add_argument("--houses", type=int, default=3)
     p.add_argument("--frames", type=int, default=250, help="frames per house (in order)")
-    p.add_argument("--threshold", type=float, default=0.6)
+    p.add_argument("--threshold", type=float, default=GlobalMapConfig.threshold,
+                   help="P(explored) to update a cell and to count it explored / occupied")
     p.add_argument("--out", default="results/mapping")
     a = p.parse_args(argv)
     mappers = a.mapper or ["indolayout"]
@@ -144,7 +155,8 @@ def main(argv: list[str] | None = None) -> int:
     write_table(a.out, "mapping", rows, cols, {**vars(a), "mappers": mappers},
                 f"Global maps registered along {a.split} trajectories vs the ground truth, in %",
                 percent=cols[3:], notes="Ground-truth poses; moving-average aggregation above "
-                f"P(explored) > {a.threshold}; the reference registers the true amodal labels "
+                f"P(explored) > {a.threshold} (and P(occupied) > {a.threshold} for an obstacle, the "
+                "agent's rule); the reference registers the true amodal labels "
                 "along the same trajectory. PNGs: prediction | truth | agreement.")
     print((Path(a.out) / "mapping.md").read_text())
     return 0

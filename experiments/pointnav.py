@@ -35,8 +35,8 @@ from indolayout.models import get_spec
 from indolayout.weights import read_manifest
 from agents.navigator import POSE_ESTIMATORS, NavigatorConfig, navigator_config
 from agents.pose_estimation import needs_depth as pose_needs_depth
-from experiments.pointnav_runner import (FOLLOWER, PPO_AGENT, RunSpec, agent_fingerprint,
-                                         run_tasks, sensors_for)
+from experiments.agent_names import FOLLOWER, PPO_AGENT, navigator_agent
+from experiments.pointnav_runner import RunSpec, agent_fingerprint, run_tasks, sensors_for
 from experiments.pointnav_stats import paired_comparisons
 from experiments.pointnav_summary import (cpu_summary, label, read_records,
                                           summarize)
@@ -285,7 +285,7 @@ def agent_names(cfg: PointNavConfig) -> list[str]:
     names = ([FOLLOWER] if cfg.follower else []) + ([PPO_AGENT] if cfg.ppo else [])
     for m in cfg.mappers:
         for pol in cfg.local_policies:
-            names.append(m if pol == "heuristic" else f"{m}@{pol}")
+            names.append(navigator_agent(m, pol))
     return names
 
 

@@ -28,7 +28,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from experiments.pointnav_runner import FOLLOWER, PPO_AGENT
+from experiments.agent_names import parse_agent
 from experiments.pointnav_summary import read_records
 from pointnav_env.episodes import load_episodes
 from pointnav_env.provenance import write_json
@@ -58,8 +58,9 @@ def replay_pick(results: Path, config: dict[str, Any], agent: str, kind: str,
     """Replay one picked record with video; returns a summary with the match check."""
     from experiments.replay import replay  # noqa: PLC0415 - loads torch and GL
 
-    mapper, _, policy = agent.partition("@")
-    if policy:
+    parsed = parse_agent(agent)
+    mapper = parsed.mapper
+    if parsed.learned_local_policy:
         raise ValueError(f"{agent}: picks replay the heuristic local policy only")
     out = results / "picked" / f"{agent}_{kind}"
     nav = {**config.get("nav", {}), "local_goal_distance": config["local_goal_distance"]}
@@ -99,7 +100,8 @@ def main(argv: list[str] | None = None) -> int:
               "`python -m experiments.pointnav`", file=sys.stderr)
         return 2
     found = sorted(f.stem.removeprefix("episodes_") for f in results.glob("episodes_*.jsonl"))
-    agents = a.agent or [x for x in found if x not in (FOLLOWER, PPO_AGENT) and "@" not in x]
+    agents = a.agent or [x for x in found if parse_agent(x).is_navigator
+                         and not parse_agent(x).learned_local_policy]
     unknown = sorted(set(agents) - set(found))
     if unknown:
         print(f"error: no records of {', '.join(unknown)} in {results} (have "

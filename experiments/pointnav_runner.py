@@ -19,12 +19,11 @@ import numpy as np
 
 from agents.mappers import LEARNED, MAPPER_REGISTRY, Mapper, make_mapper
 from agents.navigator import Navigator, navigator_config
+from experiments.agent_names import FOLLOWER, PPO_AGENT, parse_agent
 from pointnav_env.episodes import PointNavEpisode
 from pointnav_env.hashing import file_sha256
 from pointnav_env.sensors import episode_start, pose_in_start_frame
 
-FOLLOWER = "follower"
-PPO_AGENT = "ppo"
 BASE_SENSORS = ("pointgoal_with_gps_compass", "pose")
 
 
@@ -106,8 +105,8 @@ def agent_weights(name: str, checkpoints: dict[str, str]) -> dict[str, str]:
         return {}
     if name == PPO_AGENT:
         return {"ppo": _weights_sha256(checkpoints.get(PPO_AGENT) or SHIPPED_E2E)}
-    mapper, _, policy = name.partition("@")
-    out = {}
+    agent = parse_agent(name)
+    mapper, out = agent.mapper, {}
     if mapper.endswith(".pt"):
         out["mapper"] = _weights_sha256(mapper)
     elif mapper in LEARNED:
@@ -116,7 +115,7 @@ def agent_weights(name: str, checkpoints: dict[str, str]) -> dict[str, str]:
         temperature = shipped_temperature(str(chosen))
         if temperature != 1.0:  # a fitted temperature changes the agent
             out["temperature"] = temperature
-    if policy == "learned":
+    if agent.learned_local_policy:
         out["local_policy"] = _weights_sha256(checkpoints.get("local_policy") or SHIPPED)
     return out
 
@@ -129,12 +128,14 @@ def agent_fingerprint(name: str, spec: RunSpec) -> str:
     must not invalidate every run)."""
     env = {k: v for k, v in spec.env_kwargs.items() if k != "episodes"}
     weights = agent_weights(name, spec.checkpoints)
-    if name not in (FOLLOWER, PPO_AGENT) and spec.navigator.get("pose_estimator") == "learned":
+    navigator = parse_agent(name).is_navigator
+    if navigator and spec.navigator.get("pose_estimator") == "learned":
         from agents.learned_pose import WEIGHTS as POSE_NET  # noqa: PLC0415 - torch
 
         weights["pose_net"] = _weights_sha256(POSE_NET) if POSE_NET.is_file() else None
     blob = {"agent": name, "weights": weights, "env": env,
-            "navigator": {} if name in (FOLLOWER, PPO_AGENT) else spec.navigator, "max_steps": spec.max_steps, "seed": spec.seed,
+            "navigator": spec.navigator if navigator else {}, "max_steps": spec.max_steps,
+            "seed": spec.seed,
             "precision": spec.precision, "ppo_deterministic": spec.ppo_deterministic,
             "seeding": SEEDING}
     if spec.scenes:  # a changed house generator must not reuse the old houses' records
@@ -147,11 +148,10 @@ def sensors_for(mappers: list[str], depth: bool = False) -> list[str]:
     """The env sensors the agents of a run need (``depth``: also the depth camera, for the
     depth pose estimator)."""
     need = set(BASE_SENSORS) | ({"depth"} if depth else set())
-    for m in mappers:
-        m = m.partition("@")[0]
-        if m in (FOLLOWER, PPO_AGENT):
+    for agent in map(parse_agent, mappers):
+        if not agent.is_navigator:
             continue
-        entry = MAPPER_REGISTRY.get(m)
+        entry = MAPPER_REGISTRY.get(agent.mapper)
         need |= set(entry.needs) if entry is not None else {"rgb"}  # else: a checkpoint .pt
     need |= {"rgb"}  # videos and the render
     return sorted(need)
@@ -250,17 +250,16 @@ def build_agent(name: str, spec: RunSpec, env=None):
 
         return EndToEndAgent(spec.checkpoints.get(PPO_AGENT), deterministic=spec.ppo_deterministic,
                              seed=spec.seed)
-    mapper_name, _, policy = name.partition("@")
+    agent = parse_agent(name)
+    mapper_name = agent.mapper
     learned = mapper_name in LEARNED or mapper_name.endswith(".pt")
     mapper = TimedMapper(make_mapper(mapper_name, checkpoint=spec.checkpoints.get(mapper_name),
                                      **({"precision": spec.precision} if learned else {})))
     local = None
-    if policy == "learned":
+    if agent.learned_local_policy:
         from agents.learned_policy import LearnedLocalPolicy  # noqa: PLC0415
 
         local = LearnedLocalPolicy(spec.checkpoints.get("local_policy"))
-    elif policy not in ("", "heuristic"):
-        raise ValueError(f"unknown local policy {policy!r}; valid: heuristic, learned")
     return Navigator(mapper, config=navigator_config(spec.navigator), local_policy=local,
                      seed=spec.seed)
 

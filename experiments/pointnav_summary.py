@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from agents.mappers import MAPPER_REGISTRY
-from experiments.pointnav_runner import FOLLOWER, PPO_AGENT
+from experiments.agent_names import FOLLOWER, PPO_AGENT, parse_agent
 from experiments.pointnav_stats import bootstrap_ci
 from pointnav_env.episode_types import DIFFICULTIES
 from indolayout.precision import cpu_description
@@ -27,8 +27,11 @@ def read_records(path: Path) -> list[dict[str, Any]]:
 
 
 def label(agent: str) -> str:
-    mapper, _, policy = agent.partition("@")
-    return LABELS.get(mapper, mapper) + (f" + {policy} local policy" if policy else "")
+    parsed = parse_agent(agent)
+    if not parsed.is_navigator:
+        return LABELS[agent]
+    suffix = "" if parsed.policy == "heuristic" else f" + {parsed.policy} local policy"
+    return LABELS.get(parsed.mapper, parsed.mapper) + suffix
 
 
 def _median(values: list) -> float:

@@ -40,6 +40,7 @@ from agents.pose_estimation import needs_depth as pose_needs_depth
 from agents.astar import path_length
 from agents.global_map import obstacle_mask
 from experiments.pointnav_runner import build_agent, episode_seed, RunSpec, sensors_for
+from pointnav_env.actions import ACTION_NAMES
 from pointnav_env.episodes import PointNavEpisode, load_episodes
 from pointnav_env.provenance import write_json
 from pointnav_env.sensors import episode_start, pose_in_start_frame
@@ -47,7 +48,6 @@ from pointnav_env.sensors import episode_start, pose_in_start_frame
 COLUMNS = ["step", "action", "hit", "x", "y", "yaw_deg", "est_x", "est_y", "est_yaw_deg", "collided",
            "distance_to_goal", "local_goal_x", "local_goal_y", "plan_length_m", "mode",
            "collision_width", "mapper_obstacle_cells", "collision_cells"]
-ACTION_NAMES = {0: "STOP", 1: "FORWARD", 2: "LEFT", 3: "RIGHT"}
 
 
 def find_episode(path: str | Path, episode_id: str) -> PointNavEpisode:
@@ -71,7 +71,7 @@ def step_row(step: int, action: int, env: Any, nav: Navigator) -> dict[str, Any]
     est = st.pose if st.pose is not None else np.full(3, math.nan)
     lg = st.local_goal if st.local_goal is not None else np.full(2, math.nan)
     mapped = obstacle_mask(st.global_map, nav.config.plan.obstacle_threshold)
-    return {"step": step, "action": ACTION_NAMES.get(int(action), str(action)),
+    return {"step": step, "action": ACTION_NAMES[int(action)],
             "x": true[0], "y": true[1], "yaw_deg": math.degrees(true[2]),
             "est_x": est[0], "est_y": est[1], "est_yaw_deg": math.degrees(est[2]),
             "collided": int(st.collided),

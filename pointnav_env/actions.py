@@ -31,3 +31,12 @@ def previous_action_one_hot(action: int | None) -> np.ndarray:
     out = np.zeros(PREVIOUS_ACTION_SIZE, np.float32)
     out[MOVES.index(action) if action in MOVES else len(MOVES)] = 1.0
     return out
+
+
+def nominal_motion(action: int, forward_step: float, turn_rad: float) -> tuple[float, float]:
+    """(forward m, yaw change rad CCW) that PointNav ``action`` commands, before any noise:
+    MOVE_FORWARD (``forward_step``, 0), TURN_LEFT (0, +``turn_rad``), TURN_RIGHT
+    (0, -``turn_rad``), STOP (0, 0)."""
+    forward = forward_step if action == Action.MOVE_FORWARD else 0.0
+    dyaw = {Action.TURN_LEFT: turn_rad, Action.TURN_RIGHT: -turn_rad}.get(action, 0.0)
+    return forward, dyaw

@@ -13,7 +13,7 @@ from gymnasium import spaces
 
 from pointnav_env.conventions import (AGENT_HEIGHT, AGENT_RADIUS, CAMERA_HEIGHT, FORWARD_STEP,
                                       HFOV_DEG, SUCCESS_DISTANCE, TURN_ANGLE_DEG, wrap_angle)
-from pointnav_env.actions import ACTION_NAMES, Action
+from pointnav_env.actions import ACTION_NAMES, Action, nominal_motion
 from pointnav_env.episode_source import EpisodeGenerator, EpisodeList
 from pointnav_env.episodes import EpisodeRules, PointNavEpisode
 from pointnav_env.habitat_dataset import ALL_SCENES, check_scene_files, load_dataset
@@ -216,9 +216,8 @@ class IndoPointNavEnv(gym.Env):
         a = self._sim.agent
         before = (a.x, a.y, a.yaw)
         if self.noise.actuation > 0:
-            turn = math.radians(self.config.turn_angle_deg)
-            fwd = self.config.forward_step if action == MOVE_FORWARD else 0.0
-            ang = {TURN_LEFT: turn, TURN_RIGHT: -turn}.get(action, 0.0)
+            fwd, ang = nominal_motion(action, self.config.forward_step,
+                                      math.radians(self.config.turn_angle_deg))
             move = self._sim.move_noisy(*actuation_delta(self.np_random, fwd, ang,
                                                          self.noise.actuation))
         else:

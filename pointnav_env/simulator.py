@@ -81,6 +81,29 @@ def advance(navmap, x: float, y: float, dx: float, dy: float, step: float
     return x + dx * first / n, y + dy * first / n, True
 
 
+def displace(navmap, pose: tuple[float, float, float], forward: float, lateral: float,
+             dyaw: float, collision_step: float, allow_sliding: bool = False
+             ) -> tuple[tuple[float, float, float], bool]:
+    """The one motion rule, exact or noisy: from ``pose`` (x, y m, yaw rad, world frame)
+    displace by (``forward``, ``lateral`` left) m in the agent frame along the straight line
+    (:func:`advance`; with ``allow_sliding`` a blocked remainder is tried along world X and Y,
+    keeping the longer), then turn by ``dyaw`` rad. Returns ((x, y, yaw), collided); the yaw
+    is not wrapped (the caller's pose setter wraps it once)."""
+    x, y, yaw = pose
+    dist = math.hypot(forward, lateral)
+    if dist == 0:
+        return (x, y, yaw + dyaw), False
+    heading = yaw + math.atan2(lateral, forward)
+    dx, dy = dist * math.cos(heading), dist * math.sin(heading)
+    nx, ny, hit = advance(navmap, x, y, dx, dy, collision_step)
+    if hit and allow_sliding:
+        rx, ry = x + dx - nx, y + dy - ny
+        options = [advance(navmap, nx, ny, rx, 0.0, collision_step),
+                   advance(navmap, nx, ny, 0.0, ry, collision_step)]
+        nx, ny, _ = max(options, key=lambda o: math.hypot(o[0] - nx, o[1] - ny))
+    return (nx, ny, yaw + dyaw), hit
+
+
 class Simulator:
     """Holds the current scene, the agent and a renderer. Pickles without GL state or
     scene caches; those are rebuilt (deterministically) on first use."""
@@ -136,20 +159,17 @@ class Simulator:
         self.agent = AgentState(float(x), float(y), float(wrap_angle(yaw)))
         self._frame = None
 
-    def _advance(self, x: float, y: float, dx: float, dy: float) -> tuple[float, float, bool]:
-        return advance(self.bundle.navmap, x, y, dx, dy, self.config.collision_step)
+    def _displace(self, x: float, y: float, yaw: float, forward: float, lateral: float = 0.0,
+                  dyaw: float = 0.0) -> tuple[tuple[float, float, float], bool]:
+        return displace(self.bundle.navmap, (x, y, yaw), forward, lateral, dyaw,
+                        self.config.collision_step, self.config.allow_sliding)
 
     def forward_result(self, x: float, y: float, yaw: float, distance: float | None = None
                        ) -> tuple[float, float, bool]:
         """Where a forward step from (x, y, yaw) would end, and whether it collides; the
         agent is not moved (followers use this to look ahead)."""
         d = self.config.forward_step if distance is None else float(distance)
-        dx, dy = d * math.cos(yaw), d * math.sin(yaw)
-        nx, ny, hit = self._advance(x, y, dx, dy)
-        if hit and self.config.allow_sliding:
-            rx, ry = x + dx - nx, y + dy - ny
-            options = [self._advance(nx, ny, rx, 0.0), self._advance(nx, ny, 0.0, ry)]
-            nx, ny, _ = max(options, key=lambda o: math.hypot(o[0] - nx, o[1] - ny))
+        (nx, ny, _), hit = self._displace(x, y, yaw, d)
         return nx, ny, hit
 
     def move_forward(self, distance: float | None = None) -> MoveResult:
@@ -161,14 +181,12 @@ class Simulator:
         return MoveResult(moved, hit)
 
     def move_noisy(self, forward: float, lateral: float, dyaw: float) -> MoveResult:
-        """Displace by (``forward``, ``lateral`` left) m in the agent frame, collision-checked
-        along the straight displacement, then turn by ``dyaw`` rad (noisy actuation)."""
+        """Displace by (``forward``, ``lateral`` left) m in the agent frame, then turn by
+        ``dyaw`` rad (noisy actuation; :func:`displace`)."""
         a = self.agent
-        dist = math.hypot(forward, lateral)
-        heading = a.yaw + math.atan2(lateral, forward) if dist > 0 else a.yaw
-        x, y, hit = self.forward_result(a.x, a.y, heading, dist) if dist > 0 else (a.x, a.y, False)
+        (x, y, yaw), hit = self._displace(a.x, a.y, a.yaw, forward, lateral, dyaw)
         moved = math.hypot(x - a.x, y - a.y)
-        self.set_agent(x, y, a.yaw + dyaw)
+        self.set_agent(x, y, yaw)
         return MoveResult(moved, hit)
 
     def turn(self, angle: float) -> MoveResult:

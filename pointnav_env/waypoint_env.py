@@ -36,12 +36,17 @@ import numpy as np
 from gymnasium import spaces
 
 from pointnav_env import se2
-from pointnav_env.actions import MOVES, PREVIOUS_ACTION_SIZE, previous_action_one_hot
+from pointnav_env.actions import (
+    MOVES,
+    PREVIOUS_ACTION_SIZE,
+    nominal_motion,
+    previous_action_one_hot,
+)
 from pointnav_env.conventions import FORWARD_STEP, TURN_ANGLE_DEG, GridSpec, wrap_angle
 from pointnav_env.navmap import NavMap
 from pointnav_env.noise import actuation_delta
 from pointnav_env.scene_sets import load_scene, split_scene_ids
-from pointnav_env.simulator import advance
+from pointnav_env.simulator import displace
 
 CROP = 32
 CROP_RESOLUTION = 0.05
@@ -137,25 +142,20 @@ class WaypointEnv(gym.Env):
 
     # --- stepping -----------------------------------------------------------------------
     def _move(self, action: int) -> bool:
-        x, y, yaw = self.pose
-        fwd = self.step_len if action == 0 else 0.0
-        ang = {1: self.turn, 2: -self.turn}.get(action, 0.0)
+        """Apply waypoint action ``action`` (its PointNav move ``MOVES[action]``); True when
+        the move collided."""
+        fwd, ang = nominal_motion(MOVES[action], self.step_len, self.turn)
         f, lat, dyaw = actuation_delta(self.np_random, fwd, ang, self.noise) if self.noise > 0 \
             else (fwd, 0.0, ang)
-        dist = math.hypot(f, lat)
-        hit = False
-        if dist > 0:
-            heading = yaw + math.atan2(lat, f)
-            x, y, hit = advance(self.navmaps[self._k], x, y, dist * math.cos(heading),
-                                dist * math.sin(heading), 0.01)
-        self.pose = (x, y, float(wrap_angle(yaw + dyaw)))
+        (x, y, yaw), hit = displace(self.navmaps[self._k], self.pose, f, lat, dyaw, 0.01)
+        self.pose = (x, y, float(wrap_angle(yaw)))
         return hit
 
     def step(self, action: int | np.integer
              ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         if not self.action_space.contains(action):
-            raise ValueError(f"invalid action {action!r}; valid: 0 MOVE_FORWARD, 1 TURN_LEFT, "
-                             "2 TURN_RIGHT")
+            raise ValueError(f"invalid action {action!r}; valid: "
+                             + ", ".join(f"{k} {m.name}" for k, m in enumerate(MOVES)))
         before = float(np.hypot(*(self.goal - np.array(self.pose[:2]))))
         hit = self._move(int(action))
         after = float(np.hypot(*(self.goal - np.array(self.pose[:2]))))

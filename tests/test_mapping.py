@@ -11,17 +11,25 @@ from experiments import mapping
 
 
 def test_map_scores_match_hand_counts():
-    truth = np.array([[1, 1, 2, 2, 0, 0]])
-    pred = np.array([[1, 2, 2, 2, 2, 0]])
+    # one hand-counted row, tiled to 8 x 12 (ratios unchanged; SSIM needs 7 x 7)
+    truth = np.tile(np.array([[1, 1, 2, 2, 0, 0]]), (8, 2))
+    pred = np.tile(np.array([[1, 2, 2, 2, 2, 0]]), (8, 2))
     s = mapping.map_scores(pred, truth)
     assert s["iou_occupied"] == pytest.approx(1 / 2)      # {0} / {0, 1}
     assert s["iou_free"] == pytest.approx(2 / 4)          # {2, 3} / {1, 2, 3, 4}
     assert s["iou_explored"] == pytest.approx(4 / 5)
+    assert s["f1_occupied"] == pytest.approx(2 * 1 / (2 * 1 + 0 + 1))   # TP 1, FN 1
 
 
-def test_map_classes_thresholds():
-    g = np.array([[[0.9, 0.4, 0.9]], [[0.9, 0.9, 0.3]]], np.float32)  # (2, 1, 3)
-    assert mapping.map_classes(g).tolist() == [[1, 2, 0]]
+def test_map_classes_use_the_agents_obstacle_rule():
+    """Occupied only where the planner sees an obstacle (both channels above 0.6), free
+    where explored otherwise: a cell the planner treats as free is never drawn occupied."""
+    g = np.array([[[0.9, 0.4, 0.9, 0.55, 0.9]], [[0.9, 0.9, 0.3, 0.9, 0.55]]], np.float32)
+    assert mapping.map_classes(g).tolist() == [[1, 2, 0, 2, 0]]
+    from agents.global_map import obstacle_mask
+    rng = np.random.default_rng(0)
+    g = rng.random((2, 30, 30)).astype(np.float32)
+    np.testing.assert_array_equal(mapping.map_classes(g) == 1, obstacle_mask(g, 0.6))
 
 
 def test_mapping_cli_on_the_toy_dataset(toy_layout_root, tmp_path):

@@ -35,14 +35,14 @@ def test_replay_writes_a_step_log_that_matches_the_episode(episode_file, tmp_pat
     rec = json.loads((out / "episode.json").read_text())["record"]
     assert list(rows[0]) == COLUMNS
     assert len(rows) == rec["steps"] and rec["success"] == 1.0
-    assert rows[-1]["action"] == "STOP" and [r["action"] for r in rows[:3]] == ["LEFT"] * 3
+    assert rows[-1]["action"] == "STOP" and [r["action"] for r in rows[:3]] == ["TURN_LEFT"] * 3
     assert float(rows[-1]["distance_to_goal"]) < 0.2
     assert float(rows[0]["distance_to_goal"]) == pytest.approx(rec["geodesic_distance"], abs=0.05)
     # the true pose starts at the start frame's origin and advances 0.25 m per free step
     assert (float(rows[0]["x"]), float(rows[0]["y"])) == pytest.approx((0.0, 0.0), abs=1e-6)
     xy = np.array([[float(r["x"]), float(r["y"])] for r in rows])
     moved = np.hypot(*np.diff(xy, axis=0).T)
-    fwd = np.array([r["action"] == "FORWARD" for r in rows[:-1]])
+    fwd = np.array([r["action"] == "MOVE_FORWARD" for r in rows[:-1]])
     hit = np.array([r["hit"] == "1" for r in rows[:-1]])
     assert np.allclose(moved[fwd & ~hit], 0.25, atol=1e-6) and np.all(moved[~fwd] < 1e-9)
     assert np.all(moved[hit] < 0.25 - 1e-6)
