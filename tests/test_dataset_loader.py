@@ -192,6 +192,20 @@ def test_bad_label_values_raise(root: Path) -> None:
         IndoSceneDataset(root)[3]
 
 
+def test_corrupt_poses_or_manifest_name_the_file(root: Path) -> None:
+    poses = root / "toy" / "train" / "house_9" / "poses.json"
+    poses.write_text('{"frames": [')
+    with pytest.raises(CorruptSampleError, match="house_9/poses.json: cannot read JSON"):
+        IndoSceneDataset(root)
+    poses.write_text('{"rows": []}')
+    with pytest.raises(CorruptSampleError, match="house_9/poses.json: no 'frames' list"):
+        IndoSceneDataset(root)
+    manifest = root / "toy" / "train" / "manifest.json"
+    manifest.write_text(json.dumps({"format": "indoscene-v0"}))
+    with pytest.raises(ValueError, match="format 'indoscene-v0'.*regenerate the dataset"):
+        IndoSceneDataset(root)
+
+
 def test_unfinished_house_and_tmp_folders_are_ignored(root: Path) -> None:
     split = root / "toy" / "train"
     write_house(split, 11, finished=False)

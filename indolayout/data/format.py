@@ -158,9 +158,34 @@ def _json_default(o: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
+def read_json(path: str | Path) -> Any:
+    """A JSON file of the dataset; :class:`CorruptSampleError` naming it if unreadable."""
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise CorruptSampleError(f"{path}: cannot read JSON ({e}); regenerate this house") from e
+
+
 def read_poses(folder: str | Path) -> list[dict[str, Any]]:
-    """The ``frames`` list of a house folder's poses.json."""
-    return json.loads((Path(folder) / POSES_JSON).read_text())["frames"]
+    """The ``frames`` list of a house folder's poses.json, sorted by frame index."""
+    path = Path(folder) / POSES_JSON
+    doc = read_json(path)
+    if not isinstance(doc, dict) or not isinstance(doc.get("frames"), list):
+        raise CorruptSampleError(f"{path}: no 'frames' list; regenerate this house")
+    return sorted(doc["frames"], key=lambda r: int(r["frame"]))
+
+
+def read_manifest(split_folder: str | Path) -> dict[str, Any] | None:
+    """A split folder's manifest.json (``None`` when it has none); a ``ValueError`` when it
+    is of another format than this loader reads."""
+    path = Path(split_folder) / MANIFEST_JSON
+    if not path.is_file():
+        return None
+    manifest = read_json(path)
+    if manifest.get("format", FORMAT) != FORMAT:
+        raise ValueError(f"{path}: format {manifest.get('format')!r}, this loader reads "
+                         f"{FORMAT!r}; regenerate the dataset")
+    return manifest
 
 
 # --- reading one file, checked (the loader's readers) -------------------------------------
@@ -245,11 +270,28 @@ def read_house_json(folder: str | Path) -> dict[str, Any] | None:
     return info if isinstance(info, dict) and "num_frames" in info else None
 
 
-def verify_house(folder: str | Path) -> list[str]:
-    """Files whose checksum disagrees with house.json (empty when the folder is intact)."""
+def verify_house(folder: str | Path, split_folder: str | Path | None = None) -> list[str]:
+    """One line per file of a house folder that disagrees with its house.json's sha256 table
+    (missing, changed, or not listed); empty when the folder is intact. A table entry not in
+    the house folder is looked up in ``split_folder`` (files a split's houses share)."""
+    folder = Path(folder)
     info = read_house_json(folder)
     if info is None:
-        return [HOUSE_JSON]
-    now = folder_checksums(folder)
-    want = info.get("sha256", {})
-    return sorted(k for k in set(now) | set(want) if now.get(k) != want.get(k))
+        return [f"{folder / HOUSE_JSON}: missing or unreadable"]
+    table = info.get("sha256")
+    if not table:
+        return [f"{folder / HOUSE_JSON}: no sha256 table to verify against"]
+    problems = []
+    for rel, want in sorted(table.items()):
+        path = folder / rel
+        if not path.exists() and split_folder is not None and (Path(split_folder) / rel).exists():
+            path = Path(split_folder) / rel
+        if not path.is_file():
+            problems.append(f"{path}: missing")
+        elif sha256_file(path) != want:
+            problems.append(f"{path}: sha256 mismatch")
+    for path in sorted(q for q in folder.rglob("*") if q.is_file()):
+        rel = path.relative_to(folder).as_posix()
+        if rel != HOUSE_JSON and rel not in table:
+            problems.append(f"{path}: not listed in house.json")
+    return problems

@@ -292,7 +292,7 @@ def _build_house_task(args: tuple) -> HouseResult:  # top level: picklable for "
 def _prepare_split(folder: Path, key: str, cfg: dict[str, Any]) -> None:
     path = folder / fmt.MANIFEST_JSON
     if path.exists():
-        old = json.loads(path.read_text())
+        old = fmt.read_json(path)
         keys = _diff(old.get("config", {}), cfg)
         if keys:
             raise ConfigMismatchError(

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import json
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -12,7 +11,15 @@ from typing import Any
 
 import numpy as np
 
-from indolayout.data.format import FORMAT, CorruptSampleError, sha256_file
+from indolayout.data.format import (
+    HOUSE_JSON,
+    CorruptSampleError,
+    read_json,
+    read_manifest,
+    read_poses,
+    sha256_file,
+    verify_house,
+)
 
 MAKE_HINT = "generate it with `python -m experiments.make_dataset` (see its --help)"
 
@@ -76,36 +83,24 @@ def _split_name(folder: Path, manifest: dict[str, Any] | None) -> str:
     return f"{folder.parent.name}/{folder.name}"
 
 
-def _read_json(path: Path) -> Any:
-    try:
-        return json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise CorruptSampleError(f"{path}: cannot read JSON ({e}); regenerate this house") from e
-
-
 def load_houses(split_folder: Path) -> tuple[list[HouseRecord], dict[str, Any] | None]:
     """Finished houses of one split folder (sorted by name) and its manifest (or None).
 
     Unfinished houses (no house.json) are skipped with a warning; ``.tmp`` folders silently.
     """
-    manifest_path = split_folder / "manifest.json"
-    manifest = _read_json(manifest_path) if manifest_path.is_file() else None
-    if manifest is not None and manifest.get("format", FORMAT) != FORMAT:
-        raise ValueError(f"{manifest_path}: format {manifest.get('format')!r}, this loader "
-                         f"reads {FORMAT!r}; regenerate the dataset")
+    manifest = read_manifest(split_folder)
     split = _split_name(split_folder, manifest)
     houses: list[HouseRecord] = []
     for folder in sorted(p for p in split_folder.iterdir()
                          if p.is_dir() and p.name.startswith("house_")):
         if folder.name.endswith(".tmp"):
             continue
-        if not (folder / "house.json").is_file():
+        if not (folder / HOUSE_JSON).is_file():
             warnings.warn(f"ignoring unfinished house {folder} (no house.json); finish it by "
                           f"re-running the generator, which resumes", stacklevel=3)
             continue
-        info = _read_json(folder / "house.json")
-        poses_doc = _read_json(folder / "poses.json")
-        rows = sorted(poses_doc["frames"], key=lambda r: int(r["frame"]))
+        info = read_json(folder / HOUSE_JSON)
+        rows = read_poses(folder)
         frames = np.array([int(r["frame"]) for r in rows], dtype=np.int64)
         poses = np.array([[r["x"], r["y"], r["yaw"]] for r in rows],
                          dtype=np.float32).reshape(-1, 3)
@@ -126,22 +121,7 @@ def verify_houses(houses: Sequence[HouseRecord], manifest: dict[str, Any] | None
     listed = (manifest or {}).get("houses", {})
     for h in houses:
         want_house = listed.get(h.name, {}).get("sha256_house_json")
-        if want_house and sha256_file(h.folder / "house.json") != want_house:
-            problems.append(f"{h.folder / 'house.json'}: sha256 differs from manifest.json")
-        table = h.info.get("sha256")
-        if not table:
-            problems.append(f"{h.folder / 'house.json'}: no sha256 table to verify against")
-            continue
-        for rel, want in sorted(table.items()):
-            path = h.folder / rel
-            if not path.exists() and (split_folder / rel).exists():
-                path = split_folder / rel
-            if not path.is_file():
-                problems.append(f"{path}: missing")
-            elif sha256_file(path) != want:
-                problems.append(f"{path}: sha256 mismatch")
-        for path in sorted(q for q in h.folder.rglob("*") if q.is_file()):
-            rel = path.relative_to(h.folder).as_posix()
-            if rel != "house.json" and rel not in table:
-                problems.append(f"{path}: not listed in house.json")
+        if want_house and sha256_file(h.folder / HOUSE_JSON) != want_house:
+            problems.append(f"{h.folder / HOUSE_JSON}: sha256 differs from manifest.json")
+        problems += verify_house(h.folder, split_folder)
     return problems
