@@ -167,7 +167,23 @@ def test_training_runs_and_ships(toy_layout_root, tmp_path, mode):
     cfg = _toy_config(toy_layout_root, tmp_path / mode, mode)
     first = train_depth(cfg, progress=False)
     assert first["steps"] == 3 and (tmp_path / mode / "last.pt").exists()
-    assert 0 <= first["val_metrics"]["raw"]["a1"] <= 1
+    # the logged a1 is that of the saved model on the val frames, recomputed here by hand
+    from indolayout.checkpoints import load_checkpoint
+    from indolayout.depth.pairs import DepthFrames
+
+    model, _ = load_checkpoint(tmp_path / mode / "last.pt")
+    frames = DepthFrames(cfg.data_root, cfg.val_split, max_frames=cfg.val_frames)
+    hits = pixels = 0
+    with torch.no_grad():
+        for i in range(len(frames)):
+            item = frames[i]
+            g = item["depth"].numpy().ravel().astype(np.float64)
+            p = model.eval().predict_depth(item["rgb"][None]).numpy().ravel().astype(np.float64)
+            keep = (g >= 0.1) & (g <= 10.0)
+            p, g = np.clip(p[keep], 0.1, 10.0), g[keep]
+            hits += int((np.maximum(p / g, g / p) < 1.25).sum())
+            pixels += g.size
+    assert first["val_metrics"]["raw"]["a1"] == pytest.approx(hits / pixels, abs=1e-6)
     log = [json.loads(x) for x in (tmp_path / mode / "log.jsonl").read_text().splitlines()]
     assert [r["step"] for r in log] == [1, 2, 3] and all(math.isfinite(r["loss"]) for r in log)
     assert "val" in log[1] and "val" in log[2]

@@ -12,6 +12,7 @@ import torch
 from skimage import data
 
 from indolayout.models import build_model
+from indolayout.models.registry import MODELS
 from indolayout.models.efficientnet_lite import (PACKAGE, EfficientNetLite0,
                                                  EfficientNetLite0Features, imagenet_preprocess,
                                                  load_pretrained, pretrained_state_dict,
@@ -75,7 +76,8 @@ def test_missing_package_names_it(monkeypatch):
         pretrained_weights_path()
 
 
-@pytest.mark.parametrize("name", ["indolayout", "ans", "occant", "occant_rgbd"])
+@pytest.mark.parametrize("name", [n for n, s in MODELS.items()
+                                  if s.trainer == "experiments.train_mapper"])
 def test_every_mapper_takes_the_pretrained_encoder(name):
     torch.manual_seed(0)
     m = build_model(name, encoder="efficientnet_lite0", encoder_pretrained=True)

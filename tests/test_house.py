@@ -175,4 +175,6 @@ def test_many_seeds_build():
     """A property sweep: every one of 400 procedural houses builds (the generator's draws
     must never produce an empty range)."""
     for seed in range(10_000, 10_400):
-        generate_house(seed, catalog=None)
+        scene = generate_house(seed, catalog=None)
+        lo, hi = scene.combined_mesh().bounds
+        assert len(scene.rooms) >= 1 and hi[2] - lo[2] > 2.0, seed  # rooms, walls standing

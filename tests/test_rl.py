@@ -85,8 +85,20 @@ def test_short_ppo_run_saves_reloads_and_acts(tmp_path, capsys):
     obs = {"pose": np.zeros(3, np.float32),
            "pointgoal_with_gps_compass": np.array([2.0, 0.3], np.float32),
            "local_map": np.full((128, 128), 2, np.uint8)}
+    decided = []  # (action, observation) of every call to the learned policy
+    act = policy.act
+
+    def spy(pose, goal, context):
+        decided.append((act(pose, goal, context), policy.observation(pose, goal, context)))
+        return decided[-1][0]
+
+    policy.act = spy
     actions = [nav.act(obs) for _ in range(6)]
-    assert set(actions[3:]) <= {1, 2, 3}  # after the initial turns: the policy's actions
+    # after the initial turns, the navigator acts as the saved PPO policy decides
+    assert decided and actions[-len(decided):] == [a for a, _ in decided]
+    from pointnav_env.waypoint_env import TO_POINTNAV
+    assert [a for a, _ in decided] == [
+        TO_POINTNAV[int(saved.predict(o, deterministic=True)[0])] for _, o in decided]
     with pytest.raises(FileNotFoundError, match="heuristic"):
         LearnedLocalPolicy(tmp_path / "none.zip")
     from dataclasses import replace
