@@ -51,7 +51,8 @@ def clearance_costmap(obstacles: np.ndarray, visited: np.ndarray | None = None,
     Rules, later ones winning: obstacles and collision cells push costs up around them (see
     the module docstring); ``unknown`` cells (bool, optional) cost ``unknown_extra`` more, so
     a plan crosses as little unmapped space as it can (it stays inside the mapped house
-    rather than running round its outside walls); the ``(2 * goal_free_radius_cells + 1)`` square at ``goal_cell``
+    rather than running round its outside walls); the ``(2 * goal_free_radius_cells + 1)`` square at
+    ``goal_cell``
     costs 1 (free, mapped obstacles included, as OccAnt's goal square); collision cells are
     blocked, even there; visited cells cost 1 (the agent's body stood there).
     """

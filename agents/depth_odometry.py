@@ -64,8 +64,13 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from pointnav_env import se2
-from pointnav_env.conventions import (CAMERA_HEIGHT, HFOV_DEG, OBSTACLE_MAX_HEIGHT,
-                                      OBSTACLE_MIN_HEIGHT, wrap_angle)
+from pointnav_env.conventions import (
+    CAMERA_HEIGHT,
+    HFOV_DEG,
+    OBSTACLE_MAX_HEIGHT,
+    OBSTACLE_MIN_HEIGHT,
+    wrap_angle,
+)
 from pointnav_env.local_maps import depth_points
 
 

@@ -73,7 +73,7 @@ class EndToEndAgent:
 
     def __init__(self, path: str | Path | None = None, deterministic: bool = False,
                  seed: int = 0) -> None:
-        from stable_baselines3 import PPO  # noqa: PLC0415
+        from stable_baselines3 import PPO
 
         p = Path(path) if path is not None else SHIPPED_E2E
         if not p.exists():
@@ -81,7 +81,7 @@ class EndToEndAgent:
                                     "`python -m experiments.train_e2e --ship`")
         try:
             self.model = PPO.load(p, device="cpu")
-        except Exception as e:  # noqa: BLE001 - SB3 raises many kinds on a bad zip
+        except Exception as e:
             raise ValueError(f"{p} is not a Stable-Baselines3 PPO policy ({e}); retrain it "
                              "with `python -m experiments.train_e2e --ship`") from e
         space = self.model.observation_space
@@ -101,7 +101,7 @@ class EndToEndAgent:
 
     def action_probabilities(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         """(n_actions,) the policy's action distribution for one observation."""
-        import torch  # noqa: PLC0415
+        import torch
 
         tensor, _ = self.model.policy.obs_to_tensor(obs)
         with torch.no_grad():

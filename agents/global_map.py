@@ -47,8 +47,12 @@ from typing import Literal
 
 import numpy as np
 
-from pointnav_env.conventions import (GLOBAL_MAP_RESOLUTION, LOCAL_MAP_RESOLUTION,
-                                      LOCAL_MAP_SIZE, GridSpec)
+from pointnav_env.conventions import (
+    GLOBAL_MAP_RESOLUTION,
+    LOCAL_MAP_RESOLUTION,
+    LOCAL_MAP_SIZE,
+    GridSpec,
+)
 from pointnav_env.local_maps import egocentric_crop_matrix
 
 Aggregation = Literal["average", "max"]

@@ -20,7 +20,7 @@ SHIPPED = WEIGHTS / "local_policy.zip"
 
 def load_policy_model(path: str | Path | None = None):
     """The SB3 PPO model of a local policy (the shipped one by default)."""
-    from stable_baselines3 import PPO  # noqa: PLC0415
+    from stable_baselines3 import PPO
 
     p = Path(path) if path is not None else SHIPPED
     if not p.exists():
@@ -29,7 +29,7 @@ def load_policy_model(path: str | Path | None = None):
                                 "--local-policy heuristic")
     try:
         return PPO.load(p, device="cpu")
-    except Exception as e:  # noqa: BLE001 - SB3 raises many kinds on a bad zip
+    except Exception as e:
         raise ValueError(f"{p} is not a Stable-Baselines3 PPO policy ({e}); retrain it") from e
 
 

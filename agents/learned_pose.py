@@ -184,7 +184,7 @@ def load_pose_net(path: str | Path | None = None) -> tuple[PoseNet, dict[str, An
                                 "experiments.train_pose --ship`")
     try:
         blob = torch.load(p, map_location="cpu", weights_only=False)
-    except Exception as e:  # noqa: BLE001 - torch raises many kinds on a bad file
+    except Exception as e:
         raise ValueError(f"{p} is corrupt or not a torch file ({e}); retrain it with "
                          "`python -m experiments.train_pose --ship`") from e
     if not isinstance(blob, dict) or blob.get("format") != FORMAT:

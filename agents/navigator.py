@@ -6,7 +6,8 @@ sensor, A* plans on the planning map toward the goal, a local goal 0.25 m along 
 chosen and the local policy steers to it.
 
 Rules (OccAnt's navigator, OccAnt, ECCV 2020, with the details it leaves open chosen on
-``train`` houses; docs/design.md "The agent"): 3 initial in-place turns (toward the goal's side); STOP when the estimated goal
+``train`` houses; docs/design.md "The agent"): 3 initial in-place turns (toward the goal's side);
+STOP when the estimated goal
 is within 0.15 m (OccAnt: 0.2; see ``NavigatorConfig.stop_distance``); the local goal is the
 farthest point of the plan within 1 m in a straight line of sight (OccAnt: 0.25 m along the
 plan; ``PlanConfig.local_goal_max = 0`` restores it); replan every 25 steps, when the local
@@ -36,8 +37,15 @@ import numpy as np
 
 from agents.collision_marks import collision_patch_cells, mark_collision_patch
 from agents.global_map import global_grid, probs_to_channels, register
-from agents.local_policy import (MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, HeuristicLocalPolicy,
-                                 LocalPolicy, PolicyContext, heading_error)
+from agents.local_policy import (
+    MOVE_FORWARD,
+    TURN_LEFT,
+    TURN_RIGHT,
+    HeuristicLocalPolicy,
+    LocalPolicy,
+    PolicyContext,
+    heading_error,
+)
 from agents.mappers import Mapper
 from agents.navigator_config import POSE_ESTIMATORS, NavigatorConfig, navigator_config
 from agents.planner import Planner

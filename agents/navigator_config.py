@@ -15,7 +15,6 @@ from agents.pose_estimation import POSE_ESTIMATORS
 from pointnav_env.conventions import FORWARD_STEP, TURN_ANGLE_DEG
 
 
-
 @dataclass(frozen=True)
 class NavigatorConfig:
     """The navigator's rules; defaults chosen on ``train`` houses (docs/design.md, "The agent")."""

@@ -18,9 +18,9 @@ from typing import Any
 
 import numpy as np
 
+from agents.astar import GOAL_FREE_RADIUS_CELLS
 from agents.costmap import astar_cost, clearance_costmap
 from agents.global_map import explored_cells, obstacle_mask
-from agents.astar import GOAL_FREE_RADIUS_CELLS
 from pointnav_env.conventions import GridSpec
 
 

@@ -4,7 +4,8 @@ With noisy odometry the navigator's pose drifts and its map smears. A correlativ
 match corrects the pose each step: the odometry increment gives a predicted pose; a small grid
 of poses around it (+-``xy_radius`` m, +-``yaw_radius_deg``) is scored by how well the local
 map's occupied and free cells agree with the global map, and the best pose is taken when it
-beats the prediction by ``min_gain`` (agreement: the mean over the local cells the global map knows of +1 where it
+beats the prediction by ``min_gain`` (agreement: the mean over the local cells the global map knows
+of +1 where it
 confirms their class and -1 where it contradicts it; minus a small prior toward the
 prediction). This is a classical stand-in for OccAnt's learned pose
 estimator (ours; not OccAnt's method); exhaustive search written with numpy, because a few

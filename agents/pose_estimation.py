@@ -118,7 +118,7 @@ class PoseEstimator:
         self._learned = None
         self.learned_weights = learned_weights
         if source == "depth+depthmap":
-            from agents.mappers import DepthMapper  # noqa: PLC0415 - mappers import torch lazily
+            from agents.mappers import DepthMapper  # lazy import: mappers import torch lazily
 
             self._depth_mapper = DepthMapper()
         self.reset()
@@ -133,7 +133,7 @@ class PoseEstimator:
         self.reading: np.ndarray | None = None   # (3,) the increment source's last reading
         if self.source == "learned":
             if self._learned is None:
-                from agents.learned_pose import LearnedOdometry  # noqa: PLC0415 - torch
+                from agents.learned_pose import LearnedOdometry  # lazy import: torch
 
                 self._learned = LearnedOdometry(self.learned_weights)
             self._learned.reset()

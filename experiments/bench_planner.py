@@ -1,6 +1,7 @@
 """Benchmark of :func:`agents.astar.astar` against the C++ A* of ``pyastar2d``.
 
-``python -m experiments.bench_planner [--queries 20] [--repeats 3] [--out results/bench_planner.json]``
+``python -m experiments.bench_planner [--queries 20] [--repeats 3] [--out
+results/bench_planner.json]``
 
 On 961 x 961 grids (the global map's size) - an empty one, a seeded field of obstacle blobs
 (~25 % blocked) and the same field with a few long walls with door-sized gaps - random
@@ -19,8 +20,8 @@ from __future__ import annotations
 import argparse
 import math
 import time
-from importlib import metadata
 from dataclasses import asdict, dataclass
+from importlib import metadata
 
 import numpy as np
 from scipy import ndimage

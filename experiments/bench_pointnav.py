@@ -1,6 +1,7 @@
 """Benchmark of PointNav evaluation throughput: agent steps per second with 1 and 2 workers.
 
-``python -m experiments.bench_pointnav [--mapper indolayout] [--episodes 16] [--out results/bench_pointnav.json]``
+``python -m experiments.bench_pointnav [--mapper indolayout] [--episodes 16] [--out
+results/bench_pointnav.json]``
 
 Runs the same episodes (the main job's shipped val episodes, the first ``--episodes`` of
 them) with the navigator and ``--mapper`` through :func:`experiments.pointnav_runner.run_tasks`
@@ -33,7 +34,6 @@ from experiments.pointnav_runner import RunSpec, run_tasks, sensors_for
 from pointnav_env.episodes import load_episodes
 from pointnav_env.provenance import provenance, write_json
 from pointnav_env.shipped_episodes import shipped_episode_file
-
 
 SETTINGS = {  # name: (workers, threads per worker or None for the default, pooled)
     "1 worker": (1, None, False),

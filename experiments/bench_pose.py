@@ -9,7 +9,8 @@ matcher and the depth odometry, on the same steps.
 ``depth+scan`` predicts each pose with the depth odometry's increment and corrects it by the
 scan match; ``depth+depthmap`` matches the depth projection against a map of depth projections
 instead of the oracle local map (what a learned-mapper agent can use: it has no oracle map).
-Every estimator is :class:`agents.pose_estimation.PoseEstimator`, as the navigator runs it. Each trajectory walks a house of the split with LoCoBot actuation and odometry noise
+Every estimator is :class:`agents.pose_estimation.PoseEstimator`, as the navigator runs it. Each
+trajectory walks a house of the split with LoCoBot actuation and odometry noise
 (``--noise``): the shortest-path follower toward the episode's goal, a random move instead
 in ``--random-prob`` of the steps (and instead of STOP), so the walks turn, detour and
 brush furniture as navigating agents do. Every estimator sees the same observations
@@ -62,7 +63,7 @@ class PoseBenchConfig:
 
     def variant_specs(self) -> dict[str, tuple[str, DepthOdometryConfig]]:
         """Each variant's estimator and depth-odometry rules, by row name."""
-        from agents.navigator_config import navigator_config  # noqa: PLC0415
+        from agents.navigator_config import navigator_config
 
         out: dict[str, tuple[str, DepthOdometryConfig]] = {}
         for spec in filter(None, (v.strip() for v in self.variants.split(";"))):
@@ -88,8 +89,8 @@ class PoseBenchConfig:
 
 def run_trajectory(env, seed: int, cfg: PoseBenchConfig) -> dict[str, Any]:
     """True and estimated poses (start frame) of one walk, and each estimator's time."""
-    from pointnav_env.follower import ShortestPathFollower, wandering_action  # noqa: PLC0415
-    from pointnav_env.sensors import episode_start, pose_in_start_frame  # noqa: PLC0415
+    from pointnav_env.follower import ShortestPathFollower, wandering_action
+    from pointnav_env.sensors import episode_start, pose_in_start_frame
 
     u = env.unwrapped
     obs, _ = env.reset(seed=seed)
@@ -161,10 +162,10 @@ def summarise(runs: list[dict[str, Any]], cfg: PoseBenchConfig) -> list[dict[str
 
 
 def plot(runs: list[dict[str, Any]], names: tuple[str, ...], path: Path) -> None:
-    import matplotlib  # noqa: PLC0415
+    import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
+    import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     for name in names:
@@ -186,11 +187,11 @@ def plot(runs: list[dict[str, Any]], names: tuple[str, ...], path: Path) -> None
 
 
 def main(argv: list[str] | None = None) -> int:
-    import gymnasium as gym  # noqa: PLC0415
+    import gymnasium as gym
 
-    import pointnav_env  # noqa: F401, PLC0415 - registers the env
-    from experiments.cli import add_dataclass_args, config_from_args  # noqa: PLC0415
-    from experiments.report import write_table  # noqa: PLC0415
+    import pointnav_env  # noqa: F401 - registers the env
+    from experiments.cli import add_dataclass_args, config_from_args
+    from experiments.report import write_table
 
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     add_dataclass_args(p, PoseBenchConfig())
@@ -202,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
     env = gym.make("IndoPointNav-v0", split=cfg.split, num_scenes=cfg.num_scenes,
                    sensors=("depth", "pose", "local_map"), actuation_noise=cfg.noise,
                    odometry_noise=cfg.noise, catalog="auto")
-    from tqdm import tqdm  # noqa: PLC0415
+    from tqdm import tqdm
 
     runs = [run_trajectory(env, cfg.seed * 1000 + i, cfg)
             for i in tqdm(range(cfg.trajectories), desc="trajectories")]

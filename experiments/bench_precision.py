@@ -1,6 +1,7 @@
 """fp32 against bf16 autocast on this machine's CPU, side by side in one run, one torch thread.
 
-``python -m experiments.bench_precision [--repeats 25] [--train-steps 5] [--out results/bench_precision.json]``
+``python -m experiments.bench_precision [--repeats 25] [--train-steps 5] [--out
+results/bench_precision.json]``
 
 * ``inference``: batch-1 ``indolayout.inference.predict`` (what ``LearnedMapper`` runs: input
   checks, forward, 3-class probabilities) of each of the four shipped mappers at 128 px.
@@ -31,8 +32,12 @@ from indolayout.inference import predict
 from indolayout.models import PatchDiscriminator, build_model, get_spec
 from indolayout.models.indolayout_net import LEGACY_DECODER_CHANNELS
 from indolayout.objectives import discriminator_step, generator_terms
-from indolayout.precision import (autocast_context, cpu_description, cpu_has_native_bf16,
-                                  resolve_precision)
+from indolayout.precision import (
+    autocast_context,
+    cpu_description,
+    cpu_has_native_bf16,
+    resolve_precision,
+)
 from indolayout.weights import load_mapper
 from pointnav_env.provenance import provenance, write_json
 

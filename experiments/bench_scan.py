@@ -12,7 +12,8 @@ frame kept, winding repaired). The same poses are rendered on the original scan,
 subdivided one and its decimation (``--decimate`` triangles, drawn only: maps and collisions
 keep the full mesh), in alternating blocks in one run (one GL context re-uploads a scene's
 geometry when the scene changes); the decimated frames' depth is compared with the full
-mesh's, and the shortest-path follower plays the same episodes on each. Prints a table and saves JSON
+mesh's, and the shortest-path follower plays the same episodes on each. Prints a table and saves
+JSON
 with the config, code version and machine.
 """
 
@@ -67,12 +68,12 @@ def depth_error(depth: np.ndarray, reference: np.ndarray) -> dict[str, float]:
 
 
 def _follower_spl(scene_path: str, episodes, max_triangles: int | None) -> dict[str, float]:
-    import dataclasses  # noqa: PLC0415
+    import dataclasses
 
-    import gymnasium as gym  # noqa: PLC0415
+    import gymnasium as gym
 
-    import pointnav_env  # noqa: F401, PLC0415
-    from pointnav_env.follower import ShortestPathFollower  # noqa: PLC0415
+    import pointnav_env  # noqa: F401
+    from pointnav_env.follower import ShortestPathFollower
 
     eps = [dataclasses.replace(e, scene_id=scene_path) for e in episodes]
     env = gym.make("IndoPointNav-v0", episodes=eps, scene_frame="habitat", sensors=("rgb",),
@@ -98,10 +99,10 @@ def _follower_spl(scene_path: str, episodes, max_triangles: int | None) -> dict[
 
 def run(subdivide: int = 2, decimate: int = 150_000, frames: int = 60, episodes: int = 6,
         seed: int = 0, out: str = "results/bench_scan.json") -> dict:
-    from pointnav_env.render import Renderer  # noqa: PLC0415
-    from pointnav_env.scan_dataset import default_specs, export_scan, scan_episodes  # noqa: PLC0415
-    from pointnav_env.scene_sets import bundle_from_scene  # noqa: PLC0415
-    from pointnav_env.scenes.files import load_scene_file  # noqa: PLC0415
+    from pointnav_env.render import Renderer
+    from pointnav_env.scan_dataset import default_specs, export_scan, scan_episodes
+    from pointnav_env.scene_sets import bundle_from_scene
+    from pointnav_env.scenes.files import load_scene_file
 
     tmp = Path(tempfile.mkdtemp(prefix="bench_scan_"))
     spec = default_specs("val", 1)[0]

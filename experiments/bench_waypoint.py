@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from typing import Callable
 
 import numpy as np
 from tqdm import tqdm
@@ -47,9 +47,9 @@ def _loop(env, steps: int, choose: Callable[[dict], int], desc: str) -> dict[str
 
 
 def run(cfg: WaypointBenchConfig) -> dict:
-    import torch  # noqa: PLC0415
+    import torch
 
-    from pointnav_env.waypoint_env import WaypointEnv  # noqa: PLC0415
+    from pointnav_env.waypoint_env import WaypointEnv
 
     torch.set_num_threads(1)
     rng = np.random.default_rng(cfg.seed)
@@ -59,7 +59,7 @@ def run(cfg: WaypointBenchConfig) -> dict:
         env = WaypointEnv(navmaps=base.navmaps, actuation_noise=noise)
         out[f"random_noise_{noise:g}"] = _loop(env, cfg.steps, lambda _o: int(rng.integers(3)),
                                                f"random, noise {noise:g}")
-    from agents.learned_policy import SHIPPED, load_policy_model  # noqa: PLC0415
+    from agents.learned_policy import SHIPPED, load_policy_model
 
     if SHIPPED.exists():
         model = load_policy_model()

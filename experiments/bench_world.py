@@ -49,7 +49,7 @@ def _ms(ts: list[float]) -> dict[str, float]:
 
 def bench_houses(cfg: BenchConfig) -> dict:
     """Cold (empty mesh cache) and warm generation, with and without the catalog."""
-    from pointnav_env.scenes.sweethome import SweetHomeCatalog  # noqa: PLC0415
+    from pointnav_env.scenes.sweethome import SweetHomeCatalog
 
     out: dict = {"procedural_only": [], "catalog_cold": [], "catalog_warm": []}
     for s in range(cfg.seeds):
@@ -99,9 +99,9 @@ def bench_render(cfg: BenchConfig) -> dict:
     same with pyrender's 4x MSAA, and pyrender's lit shader with the scene's lights and
     4x MSAA (pyrender's default). The modes share one uploaded scene and alternate in
     blocks over several rounds, so that their ratios are fair on a noisy machine."""
-    import pyrender  # noqa: PLC0415
+    import pyrender
 
-    from pointnav_env import render as R  # noqa: PLC0415
+    from pointnav_env import render as R
 
     rng = np.random.default_rng(cfg.seed)
     scene = generate_house(3)
@@ -146,8 +146,8 @@ def bench_render(cfg: BenchConfig) -> dict:
 
 def _dijkstra_field(nav: NavMap, goal) -> np.ndarray:
     """8-connected Dijkstra on the navigable grid (scipy csgraph), for comparison."""
-    from scipy.sparse import coo_matrix  # noqa: PLC0415
-    from scipy.sparse.csgraph import dijkstra  # noqa: PLC0415
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
 
     rows, cols = nav.grid.shape
     idx = np.arange(rows * cols).reshape(rows, cols)

@@ -98,8 +98,14 @@ def main(argv: list[str] | None = None) -> int:
         out.with_suffix(".md").write_text(
             "# Paired PointNav runs\n\n" + md + "\nWon / lost: episodes this run solves and the "
             "first does not, and the reverse (exact McNemar test on them).\n\nProduced by `python "
-            "-m experiments.compare_runs " + " ".join(str(r) for r in a.runs) + f" --out {a.out}`.\n")
-        write_json(out.with_suffix(".json"), {"rows": rows, **provenance({"runs": [str(r) for r in a.runs]})})
+            "-m experiments.compare_runs "
+            + " ".join(str(r) for r in a.runs)
+            + f" --out {a.out}`.\n"
+        )
+        write_json(
+            out.with_suffix(".json"),
+            {"rows": rows, **provenance({"runs": [str(r) for r in a.runs]})},
+        )
     return 0
 
 

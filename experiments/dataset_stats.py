@@ -149,7 +149,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         raise
     stats = dataset_stats(cfg.root, cfg.split, progress=True)
     report["splits"] = stats
-    for s, folder in zip(stats, folders):
+    for s, folder in zip(stats, folders, strict=False):
         name = str(s["split"]).replace("/", "_")
         grid = sample_grid(IndoSceneDataset(folder), out / f"samples_{name}.png",
                            num=cfg.num_samples, title=str(s["split"]))

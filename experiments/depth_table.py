@@ -36,7 +36,7 @@ DEFAULT_MODELS = ("self-supervised=depth_rgb", "supervised=depth_rgb_supervised"
 
 def shipped_defaults() -> list[str]:
     """The entries of ``DEFAULT_MODELS`` whose weights are shipped (a note names the rest)."""
-    from indolayout.weights import read_manifest  # noqa: PLC0415
+    from indolayout.weights import read_manifest
 
     shipped = read_manifest()
     have = [m for m in DEFAULT_MODELS if m.split("=", 1)[1] in shipped]
@@ -48,7 +48,7 @@ def shipped_defaults() -> list[str]:
 
 
 def _load(source: str) -> torch.nn.Module:
-    from indolayout.weights import resolve_checkpoint  # noqa: PLC0415
+    from indolayout.weights import resolve_checkpoint
 
     model, _ = resolve_checkpoint(source, expect="depth_rgb")
     return model.eval()
@@ -58,10 +58,10 @@ def examples_png(models: dict[str, torch.nn.Module], frames: DepthFrames, path: 
                  count: int = 6, max_depth: float = 6.0) -> Path:
     """A grid, one column per frame: RGB, ground truth, then each model's depth (same colour
     scale, 0-``max_depth`` m; black: no reading)."""
-    import matplotlib  # noqa: PLC0415
+    import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
+    import matplotlib.pyplot as plt
 
     picks = np.linspace(0, len(frames) - 1, count).round().astype(int)
     rows = ["RGB", "ground truth", *models]
@@ -72,7 +72,7 @@ def examples_png(models: dict[str, torch.nn.Module], frames: DepthFrames, path: 
         images = [item["rgb"].permute(1, 2, 0).numpy(), item["depth"][0].numpy()]
         with torch.no_grad():
             images += [m.predict_depth(rgb)[0, 0].numpy() for m in models.values()]
-        for r, (name, im) in enumerate(zip(rows, images)):
+        for r, (name, im) in enumerate(zip(rows, images, strict=False)):
             ax = axes[r, j]
             if r == 0:
                 ax.imshow(im)

@@ -11,16 +11,16 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
 
-from indolayout.checkpoints import load_checkpoint  # noqa: E402
-from indolayout.data.dataset import IndoSceneDataset  # noqa: E402
-from indolayout.data.stats import colourize  # noqa: E402
-from indolayout.evaluate import spread_subset  # noqa: E402
-from indolayout.inference import autocast, forward_logits, predict, projection_from_classes  # noqa: E402
-from indolayout.models import build_model, get_spec  # noqa: E402
+from indolayout.checkpoints import load_checkpoint
+from indolayout.data.dataset import IndoSceneDataset
+from indolayout.data.stats import colourize
+from indolayout.evaluate import spread_subset
+from indolayout.inference import autocast, forward_logits, predict, projection_from_classes
+from indolayout.models import build_model, get_spec
 
 
 def _params(model: torch.nn.Module) -> int:
@@ -80,7 +80,7 @@ def qualitative_grid(checkpoints: dict[str, Path], data: str, split: str, path: 
             _, classes = predict(name, model, item["rgb"][None], proj)
             panels.append(colourize(classes[0].numpy()))
         titles = ["RGB", "ground truth", *[(labels or {}).get(n, n) for n in loaded]]
-        for col, (img, title) in enumerate(zip(panels, titles)):
+        for col, (img, title) in enumerate(zip(panels, titles, strict=False)):
             ax = axes[row, col]
             ax.imshow(img, interpolation="nearest")
             ax.set_xticks([])

@@ -2,7 +2,8 @@
 
     python -m experiments.layout_tables --table comparison   # Table 6.1: models x val splits
     python -m experiments.layout_tables --table ablation     # Table 6.2 (needs the ablation runs)
-    python -m experiments.layout_tables --table timing       # Table 6.4: params and FPS side by side
+    python -m experiments.layout_tables --table timing       # Table 6.4: params and FPS side by
+    side
     python -m experiments.layout_tables --table amodal       # thesis 6.2: hidden vs visible cells
     python -m experiments.layout_tables --table qualitative  # Fig. 6.2: RGB | truth | each model
     python -m experiments.layout_tables --table all
@@ -94,7 +95,7 @@ def _config(a: argparse.Namespace, **kw: Any) -> dict[str, Any]:
 def training_summary(ckpt: Path) -> dict[str, Any]:
     """What a checkpoint was trained with: encoder (and whether pretrained), train split,
     epochs and steps, from its own metadata."""
-    from indolayout.checkpoints import read_checkpoint  # noqa: PLC0415
+    from indolayout.checkpoints import read_checkpoint
 
     meta = read_checkpoint(ckpt)["meta"]
     tc = meta.get("train_config", {})
@@ -212,7 +213,7 @@ TABLES = {"comparison": comparison, "ablation": ablation, "amodal": amodal, "tim
 def available_models(a: argparse.Namespace) -> list[str]:
     """The table's models that have weights (--checkpoint, else DIR/<name>/best.pt with
     --runs, else shipped); a note names the others. Raises when none has."""
-    from indolayout.weights import read_manifest  # noqa: PLC0415
+    from indolayout.weights import read_manifest
 
     explicit = {kv.split("=", 1)[0] for kv in a.checkpoint}
     have = [m for m in MODELS if m in explicit or (

@@ -31,7 +31,7 @@ def read_curve(run: str | Path) -> dict[str, Any]:
     if "seconds" in rows[0]:
         seconds = [float(r["seconds"]) for r in rows]
     else:  # older runs: the mean step time of the run so far
-        import torch  # noqa: PLC0415
+        import torch
 
         state = torch.load(run / "last.pt", map_location="cpu", weights_only=True)["meta"]["state"]
         per_step = float(state["seconds"]) / max(int(state["step"]), 1)
@@ -47,10 +47,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--run", action="append", required=True, help="a train_mapper run folder")
     p.add_argument("--out", default="results/layout/learning_curves")
     a = p.parse_args(argv)
-    import matplotlib  # noqa: PLC0415
+    import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
+    import matplotlib.pyplot as plt
 
     curves = [read_curve(r) for r in a.run]
     fig, ax = plt.subplots(figsize=(6, 4), dpi=120)

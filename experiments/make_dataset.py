@@ -71,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"done in {dt:.1f} s: {frames} samples in the output, {frames / dt:.2f} samples/s "
           f"with {a.workers} worker(s) (only meaningful for a fresh --out)")
     if a.bench_json:
-        from pointnav_env.provenance import provenance, write_json  # noqa: PLC0415
+        from pointnav_env.provenance import provenance, write_json
 
         write_json(a.bench_json, {"samples": frames, "seconds": round(dt, 2),
                                   "samples_per_s": round(frames / dt, 3), "workers": a.workers,

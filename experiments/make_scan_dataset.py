@@ -32,7 +32,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--splits", default="train,val", help="comma-separated: train, val")
     p.add_argument("--scenes", type=int, default=2, help="scans per split")
     a = p.parse_args(argv)
-    from pointnav_env.scan_dataset import write_dataset  # noqa: PLC0415
+    from pointnav_env.scan_dataset import write_dataset
 
     splits = tuple(s.strip() for s in a.splits.split(",") if s.strip())
     bad = [s for s in splits if s not in ("train", "val")]

@@ -3,7 +3,8 @@
     python -m experiments.pointnav --mapper indolayout
     python -m experiments.pointnav --mapper all --episodes-per-difficulty 30 --workers 2
     python -m experiments.pointnav --mapper oracle --mapper depth --video 3
-    python -m experiments.pointnav --mapper oracle --noise 1 --local-policy heuristic --local-policy learned
+    python -m experiments.pointnav --mapper oracle --noise 1 --local-policy heuristic --local-policy
+    learned
     python -m experiments.pointnav --agent ppo          # the end-to-end PPO baseline
 
 Episodes: ``--episodes-per-difficulty`` each of easy / medium / hard on the ``--split``
@@ -31,17 +32,16 @@ import numpy as np
 from tqdm import tqdm
 
 from agents.mappers import MAPPER_REGISTRY, MAPPERS, make_mapper
-from indolayout.models import get_spec
-from indolayout.weights import read_manifest
 from agents.navigator import POSE_ESTIMATORS, NavigatorConfig, navigator_config
 from agents.pose_estimation import needs_depth as pose_needs_depth
 from experiments.agent_names import FOLLOWER, PPO_AGENT, navigator_agent
 from experiments.pointnav_runner import RunSpec, agent_fingerprint, run_tasks, sensors_for
 from experiments.pointnav_stats import paired_comparisons
-from experiments.pointnav_summary import (cpu_summary, label, read_records,
-                                          summarize)
-from indolayout.precision import resolve_precision
+from experiments.pointnav_summary import cpu_summary, label, read_records, summarize
 from experiments.report import markdown_table, write_csv, write_table
+from indolayout.models import get_spec
+from indolayout.precision import resolve_precision
+from indolayout.weights import read_manifest
 from pointnav_env.episodes import generate_split_episodes, load_episodes, save_episodes
 from pointnav_env.provenance import write_json
 from pointnav_env.scene_sets import parse_house_id
@@ -74,9 +74,11 @@ class PointNavConfig:
     ppo: bool = False
     ppo_deterministic: bool = False
     image_size: int = 128
-    precision: str = "auto"              # learned mappers: auto (bf16 on native-bf16 CPUs) | fp32 | bf16
+    # learned mappers: auto (bf16 on native-bf16 CPUs) | fp32 | bf16
+    precision: str = "auto"
     checkpoints: dict[str, str] = field(default_factory=dict)
-    episodes: str = ""                   # a Habitat dataset path (DATA_PATH) instead of --split houses
+    # a Habitat dataset path (DATA_PATH) instead of --split houses
+    episodes: str = ""
     scenes_dir: str = ""                 # Habitat's SCENES_DIR
     content_scenes: list[str] = field(default_factory=lambda: ["*"])  # Habitat's CONTENT_SCENES
     scene_up: str = "y"                  # up axis of the dataset's scene files
@@ -265,7 +267,7 @@ def _episodes_note(cfg: PointNavConfig, episodes: list, records: list[dict]) -> 
 def _dataset_tag(episodes: str, split: str) -> str:
     """A run folder name for a dataset path: the folder holding its split (``gibson_v1_val``
     for ``.../pointnav/gibson/v1/{split}/{split}.json.gz``)."""
-    from pointnav_env.habitat_dataset import resolve_data_path  # noqa: PLC0415
+    from pointnav_env.habitat_dataset import resolve_data_path
 
     path = resolve_data_path(episodes, split) if "{split}" in episodes else Path(episodes)
     parts = [p for p in path.parent.parts[-3:] if p not in ("", "/")]
@@ -293,7 +295,7 @@ def houses_fingerprint(episodes: list) -> str:
     """The fingerprint of the first generated house the episodes use when it is a world-v2
     one (its generator may still change); "" otherwise (v1 houses are kept bit for bit,
     tests/test_house_v2.py, and scene files are named by their path)."""
-    from pointnav_env.scene_sets import load_scene  # noqa: PLC0415
+    from pointnav_env.scene_sets import load_scene
 
     ids = sorted({e.scene_id for e in episodes
                   if (parse_house_id(e.scene_id) or ("v1",))[0] != "v1"})
@@ -308,7 +310,7 @@ def episodes_for(cfg: PointNavConfig) -> tuple[list, str]:
     run folder either way."""
     path = Path(cfg.out) / "episodes.json.gz"
     if cfg.episodes:
-        from pointnav_env.habitat_dataset import load_dataset  # noqa: PLC0415
+        from pointnav_env.habitat_dataset import load_dataset
 
         data = load_dataset(cfg.episodes, cfg.scenes_dir or None, cfg.split, cfg.content_scenes)
         save_episodes(path, data.episodes, metadata={

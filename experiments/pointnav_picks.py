@@ -56,7 +56,7 @@ def pick(records: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
 def replay_pick(results: Path, config: dict[str, Any], agent: str, kind: str,
                 record: dict[str, Any], episodes: dict[str, Any]) -> dict[str, Any]:
     """Replay one picked record with video; returns a summary with the match check."""
-    from experiments.replay import replay  # noqa: PLC0415 - loads torch and GL
+    from experiments.replay import replay  # lazy import: loads torch and GL
 
     parsed = parse_agent(agent)
     mapper = parsed.mapper
@@ -107,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: no records of {', '.join(unknown)} in {results} (have "
               f"{', '.join(found)})", file=sys.stderr)
         return 2
-    import torch  # noqa: PLC0415 - the run's threads per worker, for identical arithmetic
+    import torch  # lazy import: the run's threads per worker, for identical arithmetic
 
     torch.set_num_threads(max(1, (os.cpu_count() or 1) // max(int(config.get("workers", 1)), 1)))
     rows = []

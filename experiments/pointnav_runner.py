@@ -47,7 +47,7 @@ class FollowerAgent:
     name = FOLLOWER
 
     def __init__(self, env) -> None:
-        from pointnav_env.follower import ShortestPathFollower  # noqa: PLC0415
+        from pointnav_env.follower import ShortestPathFollower
 
         self.follower = ShortestPathFollower(env)
 
@@ -88,7 +88,7 @@ def episode_seed(seed: int, episode: PointNavEpisode) -> int:
 
 def _weights_sha256(name_or_path: str | Path) -> str:
     """sha256 of a weights file, given as a path or as a shipped name (``indolayout_v2``)."""
-    from indolayout.weights import weights_file  # noqa: PLC0415
+    from indolayout.weights import weights_file
 
     return file_sha256(weights_file(name_or_path))
 
@@ -97,9 +97,9 @@ def agent_weights(name: str, checkpoints: dict[str, str]) -> dict[str, str]:
     """``{role: sha256}`` of every weights file agent ``name`` loads: its learned mapper
     (the ``--checkpoint`` override or the shipped file), the learned local policy, the PPO
     policy. Empty for agents without trained parts (follower, oracle, depth)."""
-    from agents.e2e import SHIPPED_E2E  # noqa: PLC0415
-    from agents.learned_policy import SHIPPED  # noqa: PLC0415
-    from indolayout.weights import shipped_temperature  # noqa: PLC0415
+    from agents.e2e import SHIPPED_E2E
+    from agents.learned_policy import SHIPPED
+    from indolayout.weights import shipped_temperature
 
     if name == FOLLOWER:
         return {}
@@ -130,7 +130,7 @@ def agent_fingerprint(name: str, spec: RunSpec) -> str:
     weights = agent_weights(name, spec.checkpoints)
     navigator = parse_agent(name).is_navigator
     if navigator and spec.navigator.get("pose_estimator") == "learned":
-        from agents.learned_pose import WEIGHTS as POSE_NET  # noqa: PLC0415 - torch
+        from agents.learned_pose import WEIGHTS as POSE_NET  # lazy import: torch
 
         weights["pose_net"] = _weights_sha256(POSE_NET) if POSE_NET.is_file() else None
     blob = {"agent": name, "weights": weights, "env": env,
@@ -219,7 +219,7 @@ def _init_worker(spec: RunSpec, threads: int, raster_threads: int | None = None)
     os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
     if raster_threads is not None:  # before the worker's GL context exists
         os.environ["LP_NUM_THREADS"] = str(raster_threads)
-    import torch  # noqa: PLC0415
+    import torch
 
     torch.set_num_threads(threads)
     _WORKER.clear()
@@ -228,9 +228,9 @@ def _init_worker(spec: RunSpec, threads: int, raster_threads: int | None = None)
 
 def _env():
     if _WORKER["env"] is None:
-        import gymnasium as gym  # noqa: PLC0415
+        import gymnasium as gym
 
-        import pointnav_env  # noqa: F401, PLC0415 - registers the env
+        import pointnav_env  # noqa: F401 - registers the env
 
         # no passive checker: after a reset that raised (an unreachable goal) gymnasium's
         # checker fails on the next episode's first step (it keeps the failed reset's data)
@@ -246,7 +246,7 @@ def build_agent(name: str, spec: RunSpec, env=None):
     if name == FOLLOWER:
         return FollowerAgent(env)
     if name == PPO_AGENT:
-        from agents.e2e import EndToEndAgent  # noqa: PLC0415
+        from agents.e2e import EndToEndAgent
 
         return EndToEndAgent(spec.checkpoints.get(PPO_AGENT), deterministic=spec.ppo_deterministic,
                              seed=spec.seed)
@@ -257,7 +257,7 @@ def build_agent(name: str, spec: RunSpec, env=None):
                                      **({"precision": spec.precision} if learned else {})))
     local = None
     if agent.learned_local_policy:
-        from agents.learned_policy import LearnedLocalPolicy  # noqa: PLC0415
+        from agents.learned_policy import LearnedLocalPolicy
 
         local = LearnedLocalPolicy(spec.checkpoints.get("local_policy"))
     return Navigator(mapper, config=navigator_config(spec.navigator), local_policy=local,
@@ -283,7 +283,7 @@ def play(task: tuple[str, dict[str, Any], bool]) -> dict[str, Any]:
         env, agent = _env(), _agent(name)
         recorder = None
         if video and _WORKER["spec"].video_dir:
-            from experiments.pointnav_video import EpisodeRecorder  # noqa: PLC0415
+            from experiments.pointnav_video import EpisodeRecorder
 
             recorder = EpisodeRecorder(episode)
         rec = run_episode(env, agent, episode, _WORKER["spec"].max_steps, recorder,
@@ -292,7 +292,7 @@ def play(task: tuple[str, dict[str, Any], bool]) -> dict[str, Any]:
             rec["video"] = str(recorder.save(Path(_WORKER["spec"].video_dir)
                                              / f"{name}_{episode.episode_id}.gif"))
         rec["error"] = None
-    except Exception as e:  # noqa: BLE001 - one failing episode must not stop the run
+    except Exception as e:
         rec = {"success": 0.0, "spl": 0.0, "soft_spl": 0.0, "steps": 0,
                "error": f"{type(e).__name__}: {e}", "traceback": traceback.format_exc(limit=4)}
     rec["wall_seconds"] = time.perf_counter() - t0

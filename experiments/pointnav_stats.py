@@ -14,9 +14,10 @@ Every function is seeded; nothing draws from a global generator.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from itertools import combinations
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 from scipy.stats import binomtest

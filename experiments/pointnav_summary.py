@@ -13,8 +13,8 @@ import numpy as np
 from agents.mappers import MAPPER_REGISTRY
 from experiments.agent_names import FOLLOWER, PPO_AGENT, parse_agent
 from experiments.pointnav_stats import bootstrap_ci
-from pointnav_env.episode_types import DIFFICULTIES
 from indolayout.precision import cpu_description
+from pointnav_env.episode_types import DIFFICULTIES
 
 LABELS = {FOLLOWER: "shortest-path follower", PPO_AGENT: "end-to-end PPO (RGB)",
           **{name: entry.label for name, entry in MAPPER_REGISTRY.items()}}

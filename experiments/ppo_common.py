@@ -54,7 +54,7 @@ def progress_callback(total: int, start: int, save_every: int, out: Path, clock:
     """An SB3 callback: a tqdm bar with the running success rate (of the last 500 episodes),
     a checkpoint ``out/last.zip`` (with the clock) every ``save_every`` steps, and an optional
     wall-clock budget ``max_seconds`` over all runs (``clock.total``) that ends training."""
-    from stable_baselines3.common.callbacks import BaseCallback  # noqa: PLC0415
+    from stable_baselines3.common.callbacks import BaseCallback
 
     class _Progress(BaseCallback):
         def _on_training_start(self) -> None:
@@ -65,7 +65,7 @@ def progress_callback(total: int, start: int, save_every: int, out: Path, clock:
 
         def _on_step(self) -> bool:
             self.bar.update(self.training_env.num_envs)
-            for info, done in zip(self.locals["infos"], self.locals["dones"]):
+            for info, done in zip(self.locals["infos"], self.locals["dones"], strict=False):
                 if done:
                     self.succ = (self.succ + [float(info.get("success", False))])[-500:]
             if self.succ:

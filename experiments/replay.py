@@ -2,7 +2,8 @@
 
     python -m experiments.replay --episodes results/pointnav/oracle+depth/episodes.json.gz \\
         --id 17 --mapper oracle
-    python -m experiments.replay --episodes FILE --id 17 --mapper indolayout --nav plan.block_cells=2
+    python -m experiments.replay --episodes FILE --id 17 --mapper indolayout --nav
+    plan.block_cells=2
 
 Runs the navigator (the same agent as ``experiments.pointnav``, with the same ``--nav``
 overrides, ``--sliding`` and noise options) on the episode whose ``episode_id`` is ``--id``
@@ -33,13 +34,13 @@ from typing import Any
 
 import numpy as np
 
+from agents.astar import path_length
+from agents.global_map import obstacle_mask
 from agents.mappers import MAPPERS
 from agents.navigator import Navigator, navigator_config
 from agents.pose_estimation import POSE_ESTIMATORS
 from agents.pose_estimation import needs_depth as pose_needs_depth
-from agents.astar import path_length
-from agents.global_map import obstacle_mask
-from experiments.pointnav_runner import build_agent, episode_seed, RunSpec, sensors_for
+from experiments.pointnav_runner import RunSpec, build_agent, episode_seed, sensors_for
 from pointnav_env.actions import ACTION_NAMES
 from pointnav_env.episodes import PointNavEpisode, load_episodes
 from pointnav_env.provenance import write_json
@@ -91,10 +92,10 @@ def replay(episode: PointNavEpisode, mapper: str, out: Path, *, nav: dict[str, s
            ) -> dict[str, Any]:
     """Play ``episode`` with the navigator and ``mapper``; write the log, record and GIF
     (every ``video_every``-th step) under ``out``; returns the record."""
-    import gymnasium as gym  # noqa: PLC0415
+    import gymnasium as gym
 
-    import pointnav_env  # noqa: F401, PLC0415 - registers the env
-    from experiments.pointnav_video import EpisodeRecorder  # noqa: PLC0415
+    import pointnav_env  # noqa: F401 - registers the env
+    from experiments.pointnav_video import EpisodeRecorder
 
     env_kwargs = {"episodes": [episode],
                   "sensors": sensors_for([mapper], depth=pose_needs_depth(pose_estimator)),

@@ -21,8 +21,7 @@ TAGS = ("rollout/ep_rew_mean", "rollout/ep_len_mean", "time/fps")
 def read_scalars(run: str | Path) -> dict[str, list[tuple[int, float]]]:
     """``{tag: [(step, value), ...]}`` over every TensorBoard event file under ``run/tb``,
     in step order (a resumed run writes a second file)."""
-    from tensorboard.backend.event_processing.event_accumulator import (  # noqa: PLC0415
-        EventAccumulator)
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     files = sorted(Path(run).glob("tb/**/events.out.tfevents.*"))
     if not files:
@@ -39,10 +38,10 @@ def read_scalars(run: str | Path) -> dict[str, list[tuple[int, float]]]:
 
 
 def plot(curves: dict[str, dict[str, list[tuple[int, float]]]], path: Path) -> None:
-    import matplotlib  # noqa: PLC0415
+    import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
+    import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(len(TAGS), len(curves), figsize=(4.5 * len(curves), 7),
                              squeeze=False, sharex="col")

@@ -20,9 +20,9 @@ from experiments.cli import add_dataclass_args, config_from_args
 
 
 def main(argv: list[str] | None = None) -> int:
-    import argparse  # noqa: PLC0415
+    import argparse
 
-    from indolayout.depth.train import DepthTrainConfig, train_depth  # noqa: PLC0415
+    from indolayout.depth.train import DepthTrainConfig, train_depth
 
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     add_dataclass_args(p, DepthTrainConfig())
@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
           f"a1 {m['raw']['a1']:.3f} abs_rel {m['raw']['abs_rel']:.3f} rmse {m['raw']['rmse']:.3f}"
           f" (median-scaled a1 {m['median_scaled']['a1']:.3f})")
     if a.ship:
-        from indolayout.weights import ship  # noqa: PLC0415
+        from indolayout.weights import ship
 
         command = "python -m experiments.train_depth " + " ".join(
             f"--{f.name.replace('_', '-')} {getattr(cfg, f.name)}" for f in fields(cfg)

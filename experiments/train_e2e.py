@@ -52,17 +52,17 @@ class E2EConfig:
 
 def make_env(cfg: E2EConfig, rank: int):
     os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
-    import gymnasium as gym  # noqa: PLC0415
-    from stable_baselines3.common.monitor import Monitor  # noqa: PLC0415
+    import gymnasium as gym
+    from stable_baselines3.common.monitor import Monitor
 
-    import pointnav_env  # noqa: F401, PLC0415
+    import pointnav_env  # noqa: F401
 
     env = gym.make("IndoPointNav-v0", split="train", num_scenes=cfg.num_scenes,
                    image_size=cfg.image_size, balanced=True,
                    episodes_per_scene=cfg.episodes_per_scene,
                    sensors=("rgb", "pointgoal_with_gps_compass"))
     if cfg.stop_action == "rule":
-        from agents.e2e import AutoStop  # noqa: PLC0415
+        from agents.e2e import AutoStop
 
         env = AutoStop(env)
     elif cfg.stop_action != "policy":
@@ -77,8 +77,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ship", action="store_true", help="copy to agents/weights/e2e_ppo.zip")
     a = p.parse_args(argv)
     cfg = config_from_args(E2EConfig, a)
-    from stable_baselines3 import PPO  # noqa: PLC0415
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv  # noqa: PLC0415
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     fns = [functools.partial(make_env, cfg, r) for r in range(cfg.n_envs)]
     env = SubprocVecEnv(fns, start_method="spawn") if cfg.n_envs > 1 else DummyVecEnv(fns)
@@ -108,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"trained {summary['timesteps']} steps in {summary['train_seconds'] / 60:.1f} min "
           f"({summary['steps_per_second']} steps/s)")
     if a.ship:
-        from agents.learned_policy import WEIGHTS  # noqa: PLC0415
+        from agents.learned_policy import WEIGHTS
 
         WEIGHTS.mkdir(parents=True, exist_ok=True)
         shutil.copy(out / "last.zip", WEIGHTS / "e2e_ppo.zip")

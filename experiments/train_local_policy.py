@@ -15,9 +15,10 @@ from __future__ import annotations
 import argparse
 import shutil
 import sys
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -46,10 +47,10 @@ class LocalPolicyConfig:
 
 def make_vec_env(cfg: LocalPolicyConfig, split: str, n_envs: int, seed: int):
     """``n_envs`` waypoint envs sharing one set of navmaps, in a DummyVecEnv."""
-    from stable_baselines3.common.monitor import Monitor  # noqa: PLC0415
-    from stable_baselines3.common.vec_env import DummyVecEnv  # noqa: PLC0415
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from pointnav_env.waypoint_env import WaypointEnv  # noqa: PLC0415
+    from pointnav_env.waypoint_env import WaypointEnv
 
     first = WaypointEnv(split, cfg.num_scenes, actuation_noise=cfg.noise)
     envs = [first] + [WaypointEnv(navmaps=first.navmaps, actuation_noise=cfg.noise)
@@ -63,7 +64,7 @@ def evaluate_policy(choose: Callable[[dict[str, np.ndarray]], int], cfg: LocalPo
                     episodes: int, seed: int = 1) -> dict[str, float]:
     """Waypoint success rate, mean steps and collisions on val houses of the policy
     ``choose(observation) -> waypoint action``; the episodes depend only on ``seed``."""
-    from pointnav_env.waypoint_env import WaypointEnv  # noqa: PLC0415
+    from pointnav_env.waypoint_env import WaypointEnv
 
     env = WaypointEnv("val", min(cfg.num_scenes, 10), actuation_noise=cfg.noise)
     succ, steps, hits = [], [], []
@@ -85,8 +86,8 @@ def heuristic_choice(obs: dict[str, np.ndarray]) -> int:
     """The navigator's heuristic local policy (:class:`agents.local_policy.HeuristicLocalPolicy`)
     on a waypoint observation, as a waypoint action: the goal is placed in the agent's frame
     from its distance and bearing."""
-    from agents.local_policy import HeuristicLocalPolicy  # noqa: PLC0415
-    from pointnav_env.waypoint_env import TO_POINTNAV  # noqa: PLC0415
+    from agents.local_policy import HeuristicLocalPolicy
+    from pointnav_env.waypoint_env import TO_POINTNAV
 
     dist, cos_b, sin_b = (float(v) for v in obs["goal"])
     action = HeuristicLocalPolicy().act(np.zeros(3), np.array([dist * cos_b, dist * sin_b]), {})
@@ -94,7 +95,7 @@ def heuristic_choice(obs: dict[str, np.ndarray]) -> int:
 
 
 def train_local_policy(cfg: LocalPolicyConfig) -> dict[str, Any]:
-    from stable_baselines3 import PPO  # noqa: PLC0415
+    from stable_baselines3 import PPO
 
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -138,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{summary['eval_val_heuristic']['success']:.3f}) "
           f"({summary['timesteps']} steps, {summary['steps_per_second']} steps/s)")
     if a.ship:
-        from agents.learned_policy import WEIGHTS  # noqa: PLC0415
+        from agents.learned_policy import WEIGHTS
 
         WEIGHTS.mkdir(parents=True, exist_ok=True)
         shutil.copy(Path(cfg.out) / "last.zip", WEIGHTS / "local_policy.zip")

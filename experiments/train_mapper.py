@@ -17,7 +17,8 @@ architecture), e.g. on ``--train-split main/train+nav/train`` (splits joined wit
 
 Rerunning the same command resumes from ``<out>/last.pt``; ``--fresh`` starts over.
 ``--ship NAME`` evaluates the best checkpoint on the full val split and copies it with int8
-weights to ``indolayout/weights/NAME.pt``, recorded in its ``manifest.json`` (command, config, dataset hash, code version, val
+weights to ``indolayout/weights/NAME.pt``, recorded in its ``manifest.json`` (command, config,
+dataset hash, code version, val
 metrics on every val split).
 """
 
@@ -95,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     print(f"done: {summary}")
     if a.ship:
-        from experiments.ship_weights import evaluate_and_ship  # noqa: PLC0415
+        from experiments.ship_weights import evaluate_and_ship
 
         entry = evaluate_and_ship(out, a.ship, command=" ".join(
             ["python -m experiments.train_mapper", *(argv or sys.argv[1:])]))

@@ -13,7 +13,8 @@ houses, and ship it.
    (the env's model: the true increment plus Gaussian noise of
    :data:`pointnav_env.noise.ODOMETRY_STD`), half of them mirrored left-right; their
    correlation volumes (:func:`agents.learned_pose.pair_features`) are computed once and
-   cached beside the walks. Mean squared error on the correction in noise-std units. The walks of the last ``holdout_scenes`` houses (sorted by id) are held
+   cached beside the walks. Mean squared error on the correction in noise-std units. The walks of
+   the last ``holdout_scenes`` houses (sorted by id) are held
    out: the checkpoint kept is the one with the lowest held-out error (no `val` house is
    seen). Resumable: ``last.pt`` after every epoch.
 3. **Ship** (``--ship``): ``agents/weights/pose_net.pt`` and ``pose_net.json`` (command,
@@ -69,9 +70,9 @@ class PoseTrainConfig:
 def record_walk(env, seed: int, cfg: PoseTrainConfig) -> dict[str, np.ndarray]:
     """One walk: ``points`` (sum N_k, 2) float16 scans concatenated, ``offsets`` (T + 1,),
     ``true`` (T, 3) true poses in the start frame, ``scene`` (the house id)."""
-    from agents.depth_odometry import planar_scan  # noqa: PLC0415
-    from pointnav_env.follower import ShortestPathFollower, wandering_action  # noqa: PLC0415
-    from pointnav_env.sensors import episode_start, pose_in_start_frame  # noqa: PLC0415
+    from agents.depth_odometry import planar_scan
+    from pointnav_env.follower import ShortestPathFollower, wandering_action
+    from pointnav_env.sensors import episode_start, pose_in_start_frame
 
     u = env.unwrapped
     obs, _ = env.reset(seed=seed)
@@ -92,10 +93,10 @@ def record_walk(env, seed: int, cfg: PoseTrainConfig) -> dict[str, np.ndarray]:
 
 def record(cfg: PoseTrainConfig, walks_dir: Path) -> list[Path]:
     """Record the walks that are not on disk yet; returns every walk's file."""
-    import gymnasium as gym  # noqa: PLC0415
-    from tqdm import tqdm  # noqa: PLC0415
+    import gymnasium as gym
+    from tqdm import tqdm
 
-    import pointnav_env  # noqa: F401, PLC0415 - registers the env
+    import pointnav_env  # noqa: F401 - registers the env
 
     walks_dir.mkdir(parents=True, exist_ok=True)
     paths = [walks_dir / f"walk_{i:04d}.npz" for i in range(cfg.walks)]
@@ -161,7 +162,7 @@ def make_features(walks: Walks, idx: np.ndarray, rng: np.random.Generator, cfg_n
                   mirror: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(features (B, F), targets (B, 3) in noise-std units, odometry increments (B, 3)) for
     pairs ``idx``, with fresh odometry noise (and, for half of them, mirrored left-right)."""
-    from agents.learned_pose import RESIDUAL_STD, pair_features  # noqa: PLC0415
+    from agents.learned_pose import RESIDUAL_STD, pair_features
 
     xs, ys, us = [], [], []
     for j in idx:
@@ -183,7 +184,7 @@ def feature_set(walks: Walks, draws: int, seed: int, cfg_net, mirror: bool,
                 desc: str) -> dict[str, np.ndarray]:
     """``draws`` noise draws of every pair: {"x", "y", "u", "pair"} (pair: index into
     ``walks.pairs``)."""
-    from tqdm import tqdm  # noqa: PLC0415
+    from tqdm import tqdm
 
     rng = np.random.default_rng(seed)
     parts = {"x": [], "y": [], "u": [], "pair": []}
@@ -201,9 +202,9 @@ def feature_set(walks: Walks, draws: int, seed: int, cfg_net, mirror: bool,
 def evaluate(model, held: dict[str, np.ndarray], walks: Walks) -> dict[str, float]:
     """Held-out per-step errors: the network's corrected increment and the raw odometry's,
     against the true one (translation mm, heading deg), on fixed noise draws."""
-    import torch  # noqa: PLC0415
+    import torch
 
-    from agents.learned_pose import RESIDUAL_STD  # noqa: PLC0415
+    from agents.learned_pose import RESIDUAL_STD
 
     model.eval()
     with torch.no_grad():
@@ -226,9 +227,9 @@ def train(cfg: PoseTrainConfig, data: dict[str, np.ndarray], held: dict[str, np.
           held_walks: Walks, out: Path) -> dict[str, Any]:
     """Train on precomputed features (resuming from ``last.pt``), keep ``best.pt`` (lowest
     held-out loss); returns the history."""
-    import torch  # noqa: PLC0415
+    import torch
 
-    from agents.learned_pose import PoseNet, load_pose_net, save_pose_net  # noqa: PLC0415
+    from agents.learned_pose import PoseNet, load_pose_net, save_pose_net
 
     torch.manual_seed(cfg.seed)
     model = PoseNet()
@@ -295,9 +296,9 @@ def cached_features(path: Path, make) -> dict[str, np.ndarray]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import torch  # noqa: PLC0415
+    import torch
 
-    from experiments.cli import add_dataclass_args, config_from_args  # noqa: PLC0415
+    from experiments.cli import add_dataclass_args, config_from_args
 
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     add_dataclass_args(p, PoseTrainConfig())
@@ -312,7 +313,7 @@ def main(argv: list[str] | None = None) -> int:
     train_walks, held_walks = load_walks(train_paths), load_walks(held_paths or train_paths[-1:])
     print(f"{len(train_walks.pairs)} training pairs from {len(train_paths)} walks, "
           f"{len(held_walks.pairs)} held-out pairs from {len(held_paths)} walks")
-    from agents.learned_pose import PoseNetConfig  # noqa: PLC0415
+    from agents.learned_pose import PoseNetConfig
 
     net_cfg = PoseNetConfig()
     tag = f"{cfg.walks}w_{cfg.draws}d_s{cfg.seed}"
@@ -327,7 +328,7 @@ def main(argv: list[str] | None = None) -> int:
               "training_pairs": len(train_walks.pairs), "heldout_walks": len(held_paths)}
     write_json(out / "report.json", report)
     if cfg.ship:
-        from agents.learned_pose import WEIGHTS  # noqa: PLC0415
+        from agents.learned_pose import WEIGHTS
 
         WEIGHTS.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(out / "best.pt", WEIGHTS)

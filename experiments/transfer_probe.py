@@ -43,9 +43,9 @@ class ProbeConfig:
 
 def world_frames(world: str, cfg: ProbeConfig) -> list[dict[str, np.ndarray]]:
     """``cfg.frames`` observations (rgb, depth, local_map) from the world's split houses."""
-    import gymnasium as gym  # noqa: PLC0415
+    import gymnasium as gym
 
-    import pointnav_env  # noqa: F401, PLC0415
+    import pointnav_env  # noqa: F401
 
     env = gym.make("IndoPointNav-v0", split=cfg.split, num_scenes=cfg.houses, world=world,
                    sensors=SENSORS, episodes_per_scene=max(1, cfg.frames // cfg.houses // 2),
@@ -71,8 +71,8 @@ def world_frames(world: str, cfg: ProbeConfig) -> list[dict[str, np.ndarray]]:
 
 def score(mapper, frames: list[dict[str, np.ndarray]]) -> tuple[dict[str, float], np.ndarray]:
     """Layout IoU and calibration of one mapper on the frames; and its first prediction."""
-    from indolayout.calibration import Calibration  # noqa: PLC0415
-    from indolayout.metrics import LayoutMetrics  # noqa: PLC0415
+    from indolayout.calibration import Calibration
+    from indolayout.metrics import LayoutMetrics
 
     metrics, calibration, first = LayoutMetrics(), Calibration(), None
     for f in frames:
@@ -88,7 +88,7 @@ def score(mapper, frames: list[dict[str, np.ndarray]]) -> tuple[dict[str, float]
 
 
 def run(cfg: ProbeConfig) -> dict:
-    from agents.mappers import make_mapper  # noqa: PLC0415
+    from agents.mappers import make_mapper
 
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -122,18 +122,18 @@ def markdown(rows: dict[str, dict[str, dict[str, float]]], cfg: ProbeConfig) -> 
 
 
 def picture(examples: dict, cfg: ProbeConfig, path: Path) -> None:
-    import matplotlib  # noqa: PLC0415
+    import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
+    import matplotlib.pyplot as plt
 
     cols = 2 + len(cfg.mappers)
     fig, axes = plt.subplots(len(examples), cols, figsize=(2.2 * cols, 2.3 * len(examples)),
                              squeeze=False)
-    for row, (world, (rgb, truth, preds)) in zip(axes, examples.items()):
+    for row, (world, (rgb, truth, preds)) in zip(axes, examples.items(), strict=False):
         row[0].imshow(rgb)
         row[0].set_title(world, fontsize=8)
-        for ax, img, title in zip(row[1:], [truth, *preds], ["truth", *cfg.mappers]):
+        for ax, img, title in zip(row[1:], [truth, *preds], ["truth", *cfg.mappers], strict=False):
             ax.imshow(img, cmap="gray", vmin=0, vmax=2, interpolation="nearest")
             ax.set_title(title, fontsize=8)
         for ax in row:

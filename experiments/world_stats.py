@@ -11,7 +11,8 @@ door leaves and cut corners: the scene objects that stand on the floor). Per epi
 (``--per-difficulty`` of each difficulty over the split, Habitat's rules): the narrowest
 passage between start and goal (the bottleneck of the widest route: twice the largest
 clearance to obstacles and walls that still joins them; the shortest path itself grazes
-every corner at the agent's radius) and the geodesic / Euclidean ratio. Writes ``stats.json`` (config,
+every corner at the agent's radius) and the geodesic / Euclidean ratio. Writes ``stats.json``
+(config,
 code version, machine, per-house and per-episode rows), ``stats.md`` and ``worlds.png``
 under ``--out``.
 """
@@ -103,8 +104,8 @@ def episode_stats(bundle, episode, clearance, grid) -> dict[str, float]:
 
 
 def _world_rows(world: str, cfg: WorldStatsConfig) -> tuple[list[dict], list[dict], object]:
-    from pointnav_env.episode_sampling import generate_split_episodes  # noqa: PLC0415
-    from pointnav_env.scene_sets import BundleCache, split_scene_ids  # noqa: PLC0415
+    from pointnav_env.episode_sampling import generate_split_episodes
+    from pointnav_env.scene_sets import BundleCache, split_scene_ids
 
     cache = BundleCache(capacity=cfg.houses + 1, catalog=cfg.catalog)
     ids = split_scene_ids(cfg.split, cfg.houses, world)
@@ -150,16 +151,16 @@ def markdown(summary: dict[str, dict], cfg: WorldStatsConfig) -> str:
 
 def picture(bundles: dict[str, object], cfg: WorldStatsConfig, path: Path) -> None:
     """Per world: the first house's top-down layout and ``cfg.frames`` egocentric frames."""
-    import matplotlib  # noqa: PLC0415
+    import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
+    import matplotlib.pyplot as plt
 
-    from pointnav_env.render import Renderer  # noqa: PLC0415
+    from pointnav_env.render import Renderer
 
     fig, axes = plt.subplots(len(bundles), cfg.frames + 1,
                              figsize=(2.6 * (cfg.frames + 1), 2.8 * len(bundles)), squeeze=False)
-    for row, (world, bundle) in zip(axes, bundles.items()):
+    for row, (world, bundle) in zip(axes, bundles.items(), strict=False):
         row[0].imshow(bundle.fine_classes, cmap="gray", interpolation="nearest")
         row[0].set_title(f"{world}: {bundle.scene_id}", fontsize=8)
         rng = np.random.default_rng(cfg.seed)

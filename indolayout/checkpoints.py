@@ -58,7 +58,7 @@ def save_checkpoint(path: str | Path, model_name: str, model: torch.nn.Module,
     ``precision``: "float32" (default), "float16" (``half=True``) or "int8" (per-channel
     weight quantization, for shipped weights: a quarter of the float32 size);
     ``extra_state`` (optimizer, scheduler, epoch, ...) is kept for resuming."""
-    from dataclasses import asdict  # noqa: PLC0415
+    from dataclasses import asdict
 
     precision = precision or ("float16" if half else "float32")
     if precision not in ("float32", "float16", "int8"):
@@ -106,7 +106,7 @@ def build_checkpoint_model(blob: dict[str, Any]) -> torch.nn.Module:
     the checkpoint predates take the values it was built with
     (:func:`indolayout.models.config_from_saved`), and the encoder's packaged weights are not
     loaded (the checkpoint's state dict replaces them)."""
-    from indolayout.models import MODELS, build_model, config_from_saved  # noqa: PLC0415
+    from indolayout.models import MODELS, build_model, config_from_saved
 
     name = blob["class"]
     if name not in MODELS:
@@ -120,7 +120,7 @@ def build_checkpoint_model(blob: dict[str, Any]) -> torch.nn.Module:
 def load_checkpoint(path: str | Path, expect: str | None = None) -> tuple[torch.nn.Module, dict]:
     """Rebuild the model of a checkpoint (float32, eval mode). ``expect`` checks the model
     name. Returns (model, checkpoint dict)."""
-    from indolayout.models import MODELS  # noqa: PLC0415
+    from indolayout.models import MODELS
 
     blob = read_checkpoint(path)
     name = blob["class"]

@@ -18,8 +18,8 @@ from torch import nn
 from torch.utils.data import DataLoader, Subset
 from tqdm import tqdm
 
-from indolayout.data.dataset import IndoSceneDataset
 from indolayout.calibration import Calibration
+from indolayout.data.dataset import IndoSceneDataset
 from indolayout.inference import autocast, forward_logits, logits_to_classes, logits_to_probs
 from indolayout.metrics import AmodalAccuracy, LayoutMetrics, NearWallRecall
 from indolayout.objectives import model_inputs
@@ -74,10 +74,12 @@ def evaluate_model(name: str, model: nn.Module, dataset: IndoSceneDataset, *,
 
 
 def main(argv: list[str] | None = None) -> int:
-    from indolayout.weights import resolve_checkpoint  # noqa: PLC0415 - CLI only
+    from indolayout.weights import resolve_checkpoint  # lazy import: CLI only
 
     p = argparse.ArgumentParser(description="Evaluate a layout checkpoint on a split.")
-    p.add_argument("--checkpoint", required=True, help="a path, or a shipped name (indolayout, ...)")
+    p.add_argument(
+        "--checkpoint", required=True, help="a path, or a shipped name (indolayout, ...)"
+    )
     p.add_argument("--data", default="data/indoscene")
     p.add_argument("--split", default="main/val")
     p.add_argument("--max-samples", type=int, default=None)
@@ -85,8 +87,9 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     model, blob = resolve_checkpoint(a.checkpoint)
     ds = IndoSceneDataset(a.data, a.split, image_size=model.config.input_size)
-    res = evaluate_model(blob["class"], model, ds, batch_size=a.batch_size,
-                         max_samples=a.max_samples, progress=True)
+    res = evaluate_model(
+        blob["class"], model, ds, batch_size=a.batch_size, max_samples=a.max_samples, progress=True
+    )
     json.dump(res, sys.stdout, indent=2)
     print()
     return 0

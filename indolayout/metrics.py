@@ -76,14 +76,14 @@ class LayoutMetrics:
             p, t = pred == c, target == c
             tp = int((p & t).sum())
             self._counts[name] += [tp, int((p & ~t).sum()), int((~p & t).sum())]
-            for pi, ti in zip(p, t):
+            for pi, ti in zip(p, t, strict=False):
                 bp, bt = boundary_band(pi, d), boundary_band(ti, d)
                 self._bnd[name] += [int((bp & bt).sum()), int((bp | bt).sum())]
             if probs is not None:
                 s = np.clip((np.asarray(probs)[:, c] * BINS).astype(np.int64), 0, BINS - 1)
                 self._pos[name] += np.bincount(s[t], minlength=BINS)
                 self._neg[name] += np.bincount(s[~t], minlength=BINS)
-        for pi, ti in zip(pred, target):
+        for pi, ti in zip(pred, target, strict=False):
             self._ssim.append(structural_similarity(pi.astype(np.float64) / 2,
                                                     ti.astype(np.float64) / 2, data_range=1.0))
 
@@ -153,7 +153,7 @@ class AmodalAccuracy:
 def near_camera_mask(radius: float = 1.0) -> np.ndarray:
     """(128, 128) bool: local-map cells whose centre lies within ``radius`` m of the camera
     (the bottom-centre of the egocentric map, ``pointnav_env.conventions.local_map_grid``)."""
-    from pointnav_env.conventions import local_map_grid  # noqa: PLC0415 - numpy-only helper
+    from pointnav_env.conventions import local_map_grid  # lazy import: numpy-only helper
 
     xy = local_map_grid()
     return np.hypot(xy[..., 0], xy[..., 1]) <= radius

@@ -20,9 +20,8 @@ import torch.nn.functional as F
 from torch import nn
 
 from indolayout.inference import forward_logits, projection_from_classes
+from indolayout.losses import discriminator_loss, generator_loss, indolayout_loss, two_channel_bce
 from indolayout.models import get_spec
-from indolayout.losses import (discriminator_loss, generator_loss, indolayout_loss,
-                               two_channel_bce)
 
 
 def target_key(name: str) -> str:

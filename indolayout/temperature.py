@@ -18,8 +18,8 @@ import torch
 from torch import nn
 
 from indolayout.calibration import Calibration
-from indolayout.models import get_spec
 from indolayout.inference import forward_logits, logits_to_probs, projection_from_classes
+from indolayout.models import get_spec
 
 TEMPERATURE_GRID = np.geomspace(0.25, 8.0, 61)
 """The temperatures tried (factor ~1.06 between neighbours)."""

@@ -8,7 +8,8 @@ channels_last on CPU; the RGB encoder by name (``encoder``: ResNet-18 from scrat
 ImageNet-pretrained EfficientNet-Lite0);
 validation on the training source's val split every ``val_every`` steps with early stopping
 on its mean IoU (against the model's own target: the visible map for ANS, the amodal layout
-otherwise); CSV (``log_train.csv``, ``log_val.csv``) and TensorBoard (``tb/``) logs; ``last.pt`` (everything needed
+otherwise); CSV (``log_train.csv``, ``log_val.csv``) and TensorBoard (``tb/``) logs; ``last.pt``
+(everything needed
 to resume, written atomically every ``checkpoint_minutes``, at each validation and on Ctrl-C)
 and ``best.pt``. Re-running the same command resumes from ``last.pt``: the batch order is a
 function of (seed, epoch), so a resumed run continues exactly where it stopped.
@@ -35,16 +36,27 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from indolayout import distributed as dist_utils
-from indolayout.checkpoints import (build_checkpoint_model, read_checkpoint, save_checkpoint,
-                                    unpack_state)
+from indolayout.checkpoints import (
+    build_checkpoint_model,
+    read_checkpoint,
+    save_checkpoint,
+    unpack_state,
+)
 from indolayout.data.dataset import AUGMENTS, IndoSceneDataset, dataset_hash
 from indolayout.evaluate import evaluate_model
-from indolayout.models import (PatchDiscriminator, build_model, get_spec,
-                               load_torchvision_weights)
+from indolayout.models import PatchDiscriminator, build_model, get_spec, load_torchvision_weights
 from indolayout.objectives import discriminator_step, generator_terms, target_key
 from indolayout.precision import autocast_context, resolve_precision
-from indolayout.train_config import (PRESETS, RESUME_KEYS, RESUME_LEGACY, TrainConfig,
-                                     get_train_config, init_model, model_config, replace)
+from indolayout.train_config import (
+    PRESETS,
+    RESUME_KEYS,
+    RESUME_LEGACY,
+    TrainConfig,
+    get_train_config,
+    init_model,
+    model_config,
+    replace,
+)
 from pointnav_env.provenance import provenance, write_json
 
 
@@ -326,7 +338,7 @@ def _encoder(model: torch.nn.Module) -> torch.nn.Module:
 
 def _tensorboard(folder: Path):
     try:
-        from torch.utils.tensorboard import SummaryWriter  # noqa: PLC0415 - optional
+        from torch.utils.tensorboard import SummaryWriter  # lazy import: optional
     except ImportError:
         print("tensorboard is not installed; logging to the CSV files only (pip install tensorboard)")
         return None

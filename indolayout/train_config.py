@@ -59,7 +59,7 @@ class TrainConfig:
                                                and self.boundary):
             raise ValueError("the ablation switches (no attention / discriminator / boundary) "
                              "apply to indolayout only")
-        from indolayout.data.dataset import AUGMENTS  # noqa: PLC0415
+        from indolayout.data.dataset import AUGMENTS
 
         if self.augment_look not in AUGMENTS:
             raise ValueError(f"unknown augment_look {self.augment_look!r}; valid: "
@@ -127,7 +127,7 @@ def model_config(cfg: TrainConfig) -> dict[str, Any]:
 def init_model(cfg: TrainConfig) -> torch.nn.Module:
     """The model of ``cfg.init_from`` (a checkpoint path) with its weights, in float32, for
     fine-tuning; its class and architecture must be the ones ``cfg`` describes."""
-    from indolayout.checkpoints import load_checkpoint  # noqa: PLC0415
+    from indolayout.checkpoints import load_checkpoint
 
     model, blob = load_checkpoint(cfg.init_from)
     if blob["class"] != cfg.model:

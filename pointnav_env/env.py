@@ -11,16 +11,23 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pointnav_env.conventions import (AGENT_HEIGHT, AGENT_RADIUS, CAMERA_HEIGHT, FORWARD_STEP,
-                                      HFOV_DEG, SUCCESS_DISTANCE, TURN_ANGLE_DEG, wrap_angle)
 from pointnav_env.actions import ACTION_NAMES, Action, nominal_motion
+from pointnav_env.conventions import (
+    AGENT_HEIGHT,
+    AGENT_RADIUS,
+    CAMERA_HEIGHT,
+    FORWARD_STEP,
+    HFOV_DEG,
+    SUCCESS_DISTANCE,
+    TURN_ANGLE_DEG,
+    wrap_angle,
+)
 from pointnav_env.episode_source import EpisodeGenerator, EpisodeList
 from pointnav_env.episodes import EpisodeRules, PointNavEpisode
 from pointnav_env.habitat_dataset import ALL_SCENES, check_scene_files, load_dataset
 from pointnav_env.measures import STOP, Measure, default_measures
-from pointnav_env.scene_sets import (HABITAT_FILES, SceneFileOptions, is_house_id,
-                                     split_scene_ids)
 from pointnav_env.noise import NoiseConfig, Odometry, actuation_delta
+from pointnav_env.scene_sets import HABITAT_FILES, SceneFileOptions, is_house_id, split_scene_ids
 from pointnav_env.sensors import make_sensors
 from pointnav_env.simulator import MoveResult, SimConfig, Simulator
 
@@ -265,7 +272,7 @@ class IndoPointNavEnv(gym.Env):
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
-        from pointnav_env.env_render import compose_frame, topdown_image  # noqa: PLC0415
+        from pointnav_env.env_render import compose_frame, topdown_image
 
         if self.episode is None:
             raise RuntimeError("call reset() before render()")

@@ -20,7 +20,7 @@ from pointnav_env.episode_types import DIFFICULTIES
 
 # --- CLI ----------------------------------------------------------------------------------
 def _parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
-    from pointnav_env.scene_sets import SPLITS  # noqa: PLC0415
+    from pointnav_env.scene_sets import SPLITS
 
     p = argparse.ArgumentParser(prog="python -m pointnav_env.episodes",
                                 description="Generate a PointNav episode file for a split.")
@@ -38,7 +38,7 @@ def _parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """CLI entry: generate, save, print counts per difficulty and the output path."""
-    from pointnav_env.scene_sets import split_scene_ids  # noqa: PLC0415
+    from pointnav_env.scene_sets import split_scene_ids
 
     args = _parse_args(argv)
     out = args.out or Path("data") / "episodes" / f"{args.split}.json.gz"

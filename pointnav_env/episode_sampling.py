@@ -21,8 +21,12 @@ from typing import Any
 import numpy as np
 
 from pointnav_env.conventions import difficulty_of
-from pointnav_env.episode_types import (DIFFICULTIES, DIFFICULTY_BANDS, EpisodeGenerationError,
-                                        PointNavEpisode)
+from pointnav_env.episode_types import (
+    DIFFICULTIES,
+    DIFFICULTY_BANDS,
+    EpisodeGenerationError,
+    PointNavEpisode,
+)
 from pointnav_env.navmap import NavMap
 
 _JITTER = 0.45  # goal jitter inside its cell, in cells (as NavMap.sample_navigable_point)
@@ -242,11 +246,11 @@ def _fill_pass(scene_ids: Sequence[str], quotas: Sequence[dict[str, int]], seed:
     """One pass over scenes; what a scene cannot provide is carried to the next scene.
     Records ``unable[difficulty][scene_id] = reason``; returns the episodes and the
     per-difficulty shortfall left after the last scene."""
-    from tqdm.auto import tqdm  # noqa: PLC0415
+    from tqdm.auto import tqdm
 
     carry = {d: 0 for d in DIFFICULTIES}
     out: list[PointNavEpisode] = []
-    bar = tqdm(list(zip(scene_ids, quotas)), unit="scene", disable=not progress,
+    bar = tqdm(list(zip(scene_ids, quotas, strict=False)), unit="scene", disable=not progress,
                desc=f"generating episodes: scenes (pass {pass_no + 1})")
     for i, (sid, quota) in enumerate(bar):
         want = {d: quota[d] + carry[d] for d in DIFFICULTIES if sid not in unable[d]}
@@ -264,7 +268,7 @@ def _fill_pass(scene_ids: Sequence[str], quotas: Sequence[dict[str, int]], seed:
 
 
 def _default_navmap_fn(catalog: Any) -> Callable[[str], NavMap]:
-    from pointnav_env.scene_sets import build_bundle  # noqa: PLC0415
+    from pointnav_env.scene_sets import build_bundle
 
     return lambda scene_id: build_bundle(scene_id, catalog=catalog).navmap
 
@@ -283,7 +287,7 @@ def generate_split_episodes(split: str, per_difficulty: int, num_scenes: int | N
     difficulty is skipped for it (its share moves to the next scenes; one ``UserWarning``
     lists such scenes). Raises :class:`EpisodeGenerationError` if the split as a whole
     cannot provide ``per_difficulty`` of some difficulty."""
-    from pointnav_env.scene_sets import split_scene_ids  # noqa: PLC0415
+    from pointnav_env.scene_sets import split_scene_ids
 
     if per_difficulty < 1:
         raise ValueError(f"per_difficulty must be >= 1, got {per_difficulty}")

@@ -8,9 +8,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pointnav_env.episode_types import DIFFICULTIES
-from pointnav_env.episodes import (EpisodeGenerationError, EpisodeRules, PointNavEpisode,
-                                   sample_episode)
-
+from pointnav_env.episodes import (
+    EpisodeGenerationError,
+    EpisodeRules,
+    PointNavEpisode,
+    sample_episode,
+)
 
 
 @dataclass

@@ -30,21 +30,47 @@ generation in :mod:`pointnav_env.episode_sampling`; the CLI in
 from __future__ import annotations
 
 from pointnav_env.episode_cli import _parse_args, main
-from pointnav_env.episode_io import (METADATA_KEY, _habitat_point, _problem_key,
-                                     episode_from_habitat, episode_to_habitat,
-                                     habitat_quaternion_to_yaw, load_episodes, load_metadata,
-                                     read_episode_file, save_episodes, validate_on_navmap,
-                                     yaw_to_habitat_quaternion)
-from pointnav_env.episode_sampling import (_JITTER, DEFAULT_RULES, EpisodeRules,
-                                           _balanced_counts, _choose_island,
-                                           _default_navmap_fn, _eligible_islands, _fill_pass,
-                                           _generate_counts, _refill_quotas, _report_unable,
-                                           _try_goal, generate_episodes,
-                                           generate_split_episodes, sample_episode,
-                                           split_quotas)
-from pointnav_env.episode_types import (DIFFICULTIES, DIFFICULTY_BANDS, EpisodeFileError,
-                                        EpisodeGenerationError, PointNavEpisode, _finite,
-                                        _vec3)
+from pointnav_env.episode_io import (
+    METADATA_KEY,
+    _habitat_point,
+    _problem_key,
+    episode_from_habitat,
+    episode_to_habitat,
+    habitat_quaternion_to_yaw,
+    load_episodes,
+    load_metadata,
+    read_episode_file,
+    save_episodes,
+    validate_on_navmap,
+    yaw_to_habitat_quaternion,
+)
+from pointnav_env.episode_sampling import (
+    _JITTER,
+    DEFAULT_RULES,
+    EpisodeRules,
+    _balanced_counts,
+    _choose_island,
+    _default_navmap_fn,
+    _eligible_islands,
+    _fill_pass,
+    _generate_counts,
+    _refill_quotas,
+    _report_unable,
+    _try_goal,
+    generate_episodes,
+    generate_split_episodes,
+    sample_episode,
+    split_quotas,
+)
+from pointnav_env.episode_types import (
+    DIFFICULTIES,
+    DIFFICULTY_BANDS,
+    EpisodeFileError,
+    EpisodeGenerationError,
+    PointNavEpisode,
+    _finite,
+    _vec3,
+)
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -6,7 +6,8 @@ At each step it looks ahead over every heading reachable by turning (k x the tur
 k = -n..n) followed by one forward step, simulated with the env's collision rule, and takes
 the first action toward the heading whose step ends geodesically closest to the goal
 (among headings within ``tolerance`` metres of the best, the one closest to the direction
-of the next vertex of the shortest path, so that the heading stays steady). Unlike steering at the next path vertex, this never pushes into a
+of the next vertex of the shortest path, so that the heading stays steady). Unlike steering at the
+next path vertex, this never pushes into a
 wall that the quantised headings cannot clear.
 """
 
@@ -63,7 +64,9 @@ class ShortestPathFollower:
                 return abs(math.remainder(a.yaw + k * turn - aim, 2 * math.pi))
 
             # keep going straight while within one turn step of the aim (hysteresis)
-            best_k = 0 if 0 in good and err(0) <= turn else min(good, key=lambda k: (err(k), abs(k)))
+            best_k = (
+                0 if 0 in good and err(0) <= turn else min(good, key=lambda k: (err(k), abs(k)))
+            )
         if best_k is None:  # no heading makes progress: turn toward the goal and retry
             heading = math.atan2(goal[1] - a.y, goal[0] - a.x)
             return TURN_LEFT if math.sin(heading - a.yaw) >= 0 else TURN_RIGHT
@@ -82,8 +85,9 @@ class ShortestPathFollower:
         return math.atan2(target[1] - a.y, target[0] - a.x)
 
 
-def wandering_action(follower: ShortestPathFollower, rng: np.random.Generator,
-                     random_prob: float) -> int:
+def wandering_action(
+    follower: ShortestPathFollower, rng: np.random.Generator, random_prob: float
+) -> int:
     """The follower's next action, replaced by a random move (forward, left or right) in
     ``random_prob`` of the steps and instead of STOP: walks that turn, detour and bump into
     furniture as navigating agents do (the pose benchmark's and the pose network's walks)."""

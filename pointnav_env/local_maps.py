@@ -28,9 +28,18 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
-from pointnav_env.conventions import (CAMERA_HEIGHT, FREE, HFOV_DEG, LOCAL_MAP_RESOLUTION,
-                                      LOCAL_MAP_SIZE, OBSTACLE_MAX_HEIGHT,
-                                      OBSTACLE_MIN_HEIGHT, OCCUPIED, UNKNOWN, GridSpec)
+from pointnav_env.conventions import (
+    CAMERA_HEIGHT,
+    FREE,
+    HFOV_DEG,
+    LOCAL_MAP_RESOLUTION,
+    LOCAL_MAP_SIZE,
+    OBSTACLE_MAX_HEIGHT,
+    OBSTACLE_MIN_HEIGHT,
+    OCCUPIED,
+    UNKNOWN,
+    GridSpec,
+)
 
 AMODAL_FOV_DEG: float = 120.0
 """Field of view of the amodal label's visibility rays (the camera sees 90 deg)."""
@@ -326,11 +335,11 @@ def visible_local_map(depth: np.ndarray, hfov_deg: float = HFOV_DEG,
 
 def _benchmark(repeats: int = 300) -> None:  # pragma: no cover - manual timing
     """Median per-call times on a procedural house (``python -m pointnav_env.local_maps``)."""
-    import time  # noqa: PLC0415
+    import time
 
-    from pointnav_env.render import Renderer  # noqa: PLC0415
-    from pointnav_env.scenes.house import generate_house  # noqa: PLC0415
-    from pointnav_env.topdown import compute_topdown  # noqa: PLC0415
+    from pointnav_env.render import Renderer
+    from pointnav_env.scenes.house import generate_house
+    from pointnav_env.topdown import compute_topdown
 
     scene = generate_house(3)
     mesh = scene.combined_mesh()

@@ -129,7 +129,7 @@ class NavMap:
     def distance_field(self, goal_xy) -> np.ndarray:
         """(rows, cols) float64 geodesic distance (m) from every cell centre to the goal
         point through navigable cells; ``inf`` where unreachable. Cached per goal cell."""
-        import skfmm  # noqa: PLC0415
+        import skfmm
 
         key = self._cell(goal_xy)
         goal = np.asarray(goal_xy, float)[:2]
@@ -151,7 +151,8 @@ class NavMap:
             field = np.where(np.ma.getmaskarray(d), np.inf, np.ma.getdata(d) + r0)
             near = np.hypot(dx, dy) <= 1.5 * res
             field[near & (self.islands == self.islands[key])] = np.hypot(dx, dy)[
-                near & (self.islands == self.islands[key])]
+                near & (self.islands == self.islands[key])
+            ]
         self._fields[(key, tuple(np.round(goal, 4)))] = field
         if len(self._fields) > self._cache_size:
             self._fields.popitem(last=False)
@@ -187,8 +188,9 @@ class NavMap:
         field = self.distance_field(b_xy)
         r, c = self._cell(a_xy)
         if not self.grid.contains(np.array([r, c])) or not np.isfinite(field[r, c]):
-            raise UnreachableError(f"no navigable path from {tuple(np.round(a_xy, 3))} to "
-                                   f"{tuple(np.round(b_xy, 3))}")
+            raise UnreachableError(
+                f"no navigable path from {tuple(np.round(a_xy, 3))} to {tuple(np.round(b_xy, 3))}"
+            )
         cells = [(r, c)]
         goal_cell = self._cell(b_xy)
         for _ in range(field.size):

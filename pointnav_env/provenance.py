@@ -57,7 +57,7 @@ def machine_info() -> dict[str, Any]:
     for mod in ("numpy", "trimesh", "pyrender", "torch", "gymnasium"):
         try:
             info[mod] = str(__import__(mod).__version__)
-        except Exception:  # noqa: BLE001 - a missing package is just not reported
+        except Exception:
             continue
     return info
 

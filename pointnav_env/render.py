@@ -61,8 +61,8 @@ def _patch_pyrender() -> None:
       4: without multisampling llvmpipe renders about 1.5x (128 px) to 2x (512 px) faster
       (``experiments/bench_world.py``);
     * a deterministic draw order (:func:`_sorted_mesh_nodes`)."""
-    import pyrender.renderer as pr_renderer  # noqa: PLC0415
-    from OpenGL import GL  # noqa: PLC0415
+    import pyrender.renderer as pr_renderer
+    from OpenGL import GL
 
     if getattr(pr_renderer, "_indopointnav_patched", False):
         return
@@ -94,7 +94,7 @@ class _SharedGL:
             if cls.forked_with_gl:
                 raise RenderError(FORK_HELP)
             try:
-                import pyrender  # noqa: PLC0415  (imported lazily: no GL at import time)
+                import pyrender  # (imported lazily: no GL at import time)
                 _patch_pyrender()
                 cls.renderer = pyrender.OffscreenRenderer(width, height)
             except Exception as e:  # pragma: no cover - depends on the machine
@@ -158,7 +158,7 @@ def _build_pyrender_scene(scene: Scene) -> tuple[Any, list[tuple[Any, np.ndarray
     Geometry is merged into one mesh per (room, texture) chunk, so that chunks outside the
     view frustum can be hidden per frame. Returns the scene and, per chunk, its node and
     top-down bounding box (2, 2) [[x, y] min, max]."""
-    import pyrender  # noqa: PLC0415
+    import pyrender
 
     colors = baked_colors(scene)
     groups: dict[tuple[str, int], list[int]] = {}
@@ -256,7 +256,7 @@ class Renderer:
             self._scene, self._pr, self._cam_node, self._chunks = scene, None, None, []
 
     def _prepare(self) -> Any:
-        import pyrender  # noqa: PLC0415
+        import pyrender
 
         if self._closed:
             raise RuntimeError("this Renderer is closed; make a new one")
@@ -280,7 +280,7 @@ class Renderer:
         ``height`` overrides the camera height above the floor (metres); ``floor_z`` the
         floor's height (metres; default the scene's main floor; a storey's floor in a
         multi-storey scene)."""
-        import pyrender  # noqa: PLC0415
+        import pyrender
 
         pr = self._prepare()
         floor = self._scene.floor_z if floor_z is None else floor_z
@@ -291,7 +291,7 @@ class Renderer:
             show = _in_view(self._chunk_boxes, x, y, yaw, half_fov)
         else:
             show = np.ones(len(self._chunks), bool)
-        for (node, _), s in zip(self._chunks, show):
+        for (node, _), s in zip(self._chunks, show, strict=False):
             node.mesh.is_visible = bool(s)
         gl = _SharedGL.get(self.width, self.height, 4 if self.antialias else 0)
         flags = pyrender.RenderFlags.FLAT | pyrender.RenderFlags.SKIP_CULL_FACES

@@ -155,7 +155,7 @@ def export_scan(spec: ScanSpec, path: Path, seed: int) -> dict:
     houses, offsets = _stack(spec)
     glb = trimesh.Scene()
     defects = {"floor_holes": 0, "wall_holes": 0, "removed_ceilings": 0, "flip_patches": 0}
-    for level, (house, offset) in enumerate(zip(houses, offsets)):
+    for level, (house, offset) in enumerate(zip(houses, offsets, strict=False)):
         top = level == len(houses) - 1
         holes = _disks(rng, house, 2, (0.3, 0.45))
         flips = _disks(rng, house, 1, (0.6, 0.8))
@@ -205,7 +205,7 @@ def scan_episodes(spec: ScanSpec, glb: Path, scene_id: str, per_difficulty: int,
     scan = load_scene(str(glb), files=HABITAT_FILES)
     houses, offsets = _stack(spec)
     episodes, counts = [], {}
-    for level, (house, offset) in enumerate(zip(houses, offsets)):
+    for level, (house, offset) in enumerate(zip(houses, offsets, strict=False)):
         navmap = bundle_from_scene(str(glb), scan, storey=level).navmap
         clean = bundle_from_scene(f"house/{spec.house_seeds[level]}", house).navmap
         shift = offset[:2]
@@ -228,7 +228,7 @@ def scan_episodes(spec: ScanSpec, glb: Path, scene_id: str, per_difficulty: int,
 
 
 def _with_geodesic(ep: PointNavEpisode, geo: float) -> PointNavEpisode:
-    from pointnav_env.conventions import difficulty_of  # noqa: PLC0415
+    from pointnav_env.conventions import difficulty_of
 
     return PointNavEpisode(ep.episode_id, ep.scene_id, ep.start_position, ep.start_yaw,
                            ep.goal_position, geo, difficulty_of(geo), ep.goal_radius)
@@ -238,7 +238,7 @@ def write_dataset(out: Path, name: str = "scans", per_difficulty: int = 4, seed:
                   splits: tuple[str, ...] = ("train", "val"), scenes: int = 2) -> dict:
     """Write the whole dataset under ``out`` (Habitat's layout); returns its summary, also
     written as ``out/scan_dataset.json``. Existing scene files are reused."""
-    from pointnav_env.episode_io import save_episodes  # noqa: PLC0415
+    from pointnav_env.episode_io import save_episodes
 
     summary: dict = {"name": name, "per_difficulty": per_difficulty, "seed": seed, "splits": {}}
     for split in splits:
@@ -262,6 +262,6 @@ def write_dataset(out: Path, name: str = "scans", per_difficulty: int = 4, seed:
 
 
 def _gz(doc: dict) -> bytes:
-    import gzip  # noqa: PLC0415
+    import gzip
 
     return gzip.compress(json.dumps(doc).encode(), mtime=0)

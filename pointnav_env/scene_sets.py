@@ -20,8 +20,13 @@ from pathlib import Path
 
 import numpy as np
 
-from pointnav_env.conventions import (AGENT_HEIGHT, AGENT_RADIUS, GLOBAL_MAP_RESOLUTION,
-                                      LOCAL_MAP_RESOLUTION, GridSpec)
+from pointnav_env.conventions import (
+    AGENT_HEIGHT,
+    AGENT_RADIUS,
+    GLOBAL_MAP_RESOLUTION,
+    LOCAL_MAP_RESOLUTION,
+    GridSpec,
+)
 from pointnav_env.navmap import NavMap
 from pointnav_env.scenes.scene import Scene
 from pointnav_env.topdown import TopDownMaps, compute_topdown
@@ -95,9 +100,9 @@ def load_scene(scene_id: str, catalog="auto", up: str = "auto",
     ``catalog``: a SweetHomeCatalog, ``"auto"`` (the installed one, if any), ``"none"``, or
     a catalog path; used for procedural houses only. ``files`` says how a scene file is
     read (default: ``up``, the floor shifted to z = 0, no repair)."""
-    from pointnav_env.scenes.catalog_choice import open_catalog_or_none  # noqa: PLC0415
-    from pointnav_env.scenes.files import load_scene_file  # noqa: PLC0415
-    from pointnav_env.scenes.house import generate_house  # noqa: PLC0415
+    from pointnav_env.scenes.catalog_choice import open_catalog_or_none
+    from pointnav_env.scenes.files import load_scene_file
+    from pointnav_env.scenes.house import generate_house
 
     house = parse_house_id(scene_id)
     if house is not None:
@@ -146,14 +151,14 @@ def bundle_from_scene(scene_id: str, scene: Scene, agent_radius: float = AGENT_R
     one storey (default: the one at ``scene.floor_z``). ``cache_params``: how the scene
     file was read, to cache its maps on disk (:mod:`pointnav_env.map_cache`); ``None``
     builds them without the cache."""
-    from pointnav_env.storeys import ceiling_of  # noqa: PLC0415
+    from pointnav_env.storeys import ceiling_of
 
     storeys = scene.storey_heights
     index = _main_storey(scene) if storey is None else storey
     floor_z, ceiling_z = storeys[index], ceiling_of(storeys, index)
     key = None
     if cache_params is not None:
-        from pointnav_env import map_cache  # noqa: PLC0415
+        from pointnav_env import map_cache
 
         key = map_cache.cache_key(scene_id, {**cache_params, "floor_z": floor_z,
                                              "ceiling_z": ceiling_z, "radius": agent_radius,
@@ -202,7 +207,7 @@ class BundleCache:
         """The bundle of the storey of ``scene_id`` that an agent at height ``z`` (m)
         stands on (default: the main floor). Raises
         :class:`~pointnav_env.storeys.StoreyError` when no storey's floor is at ``z``."""
-        from pointnav_env.storeys import storey_index  # noqa: PLC0415
+        from pointnav_env.storeys import storey_index
 
         for key, bundle in self._items.items():
             if key[0] == scene_id and (

@@ -9,7 +9,8 @@ yaw) in the episode's start frame (x ahead of the start heading, y to its left);
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Callable
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 from gymnasium import spaces
@@ -107,7 +108,7 @@ class LocalMapSensor(Sensor):
         return spaces.Box(0, 2, (LOCAL_MAP_SIZE, LOCAL_MAP_SIZE), np.uint8)
 
     def observe(self, sim, episode):
-        from pointnav_env.local_maps import amodal_local_map  # noqa: PLC0415
+        from pointnav_env.local_maps import amodal_local_map
 
         b, a = sim.bundle, sim.agent
         return amodal_local_map(b.fine_classes, b.fine.view_blocking, b.fine.grid,
@@ -123,7 +124,7 @@ class VisibleMapSensor(Sensor):
         return spaces.Box(0, 2, (LOCAL_MAP_SIZE, LOCAL_MAP_SIZE), np.uint8)
 
     def observe(self, sim, episode):
-        from pointnav_env.local_maps import visible_local_map  # noqa: PLC0415
+        from pointnav_env.local_maps import visible_local_map
 
         return visible_local_map(sim.frame()[1], hfov_deg=sim.config.hfov_deg,
                                  camera_height=sim.config.camera_height)

@@ -13,8 +13,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pointnav_env.conventions import (AGENT_HEIGHT, AGENT_RADIUS, CAMERA_HEIGHT, FORWARD_STEP,
-                                      HFOV_DEG, TURN_ANGLE_DEG, wrap_angle)
+from pointnav_env.conventions import (
+    AGENT_HEIGHT,
+    AGENT_RADIUS,
+    CAMERA_HEIGHT,
+    FORWARD_STEP,
+    HFOV_DEG,
+    TURN_ANGLE_DEG,
+    wrap_angle,
+)
 from pointnav_env.render import Renderer
 from pointnav_env.scene_sets import BundleCache, SceneBundle, SceneFileOptions, bundle_from_scene
 

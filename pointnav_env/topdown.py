@@ -38,8 +38,15 @@ import cv2
 import numpy as np
 import trimesh
 
-from pointnav_env.conventions import (CAMERA_HEIGHT, FREE, OBSTACLE_MAX_HEIGHT,
-                                      OBSTACLE_MIN_HEIGHT, OCCUPIED, UNKNOWN, GridSpec)
+from pointnav_env.conventions import (
+    CAMERA_HEIGHT,
+    FREE,
+    OBSTACLE_MAX_HEIGHT,
+    OBSTACLE_MIN_HEIGHT,
+    OCCUPIED,
+    UNKNOWN,
+    GridSpec,
+)
 
 FLOOR_TOLERANCE = 0.2
 _SHIFT = 3  # sub-pixel bits for OpenCV drawing

@@ -26,9 +26,9 @@ POINTNAV = ["--mapper", "oracle", "--mapper", "depth", "--local-policy", "heuris
 
 def waypoint_rollouts() -> list[list]:
     """[episode, step, x, y, yaw, reward, collided] of every step of the fixed rollouts."""
-    import numpy as np  # noqa: PLC0415
+    import numpy as np
 
-    from pointnav_env.waypoint_env import WaypointEnv  # noqa: PLC0415
+    from pointnav_env.waypoint_env import WaypointEnv
 
     env = WaypointEnv("train", num_scenes=2, actuation_noise=1.0)
     rng, out = np.random.default_rng(0), []
@@ -65,7 +65,7 @@ def compare(a: Path, b: Path) -> bool:
         raise SystemExit(f"no episode records under {a / 'pointnav'}")
     for f in files:
         ra, rb = _records(f), _records(b / "pointnav" / f.name)
-        keys = sorted({k for x, y in zip(ra, rb) for k in x if x.get(k) != y.get(k)})
+        keys = sorted({k for x, y in zip(ra, rb, strict=False) for k in x if x.get(k) != y.get(k)})
         ok = ra == rb
         same &= ok
         print(f"{f.name}: {len(ra)} records, {'identical' if ok else f'DIFFER in {keys}'}")

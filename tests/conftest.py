@@ -23,7 +23,7 @@ def simple_room_path() -> Path:
 @pytest.fixture(scope="session")
 def walled_room_path(tmp_path_factory) -> Path:
     """A 10 m x 10 m room (walls all round) split by a wall from (6, 0) to (6, 7), as .glb."""
-    import trimesh  # noqa: PLC0415
+    import trimesh
 
     parts = [trimesh.creation.box(extents=[10, 10, 0.1])]
     parts[0].apply_translation([5, 5, -0.05])

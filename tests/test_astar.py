@@ -53,7 +53,7 @@ def assert_valid_path(path: np.ndarray, trav: np.ndarray, start, goal) -> None:
     assert np.all(np.abs(steps).max(axis=1) == 1), "every step moves to an 8-neighbour"
     assert trav[path[1:, 0], path[1:, 1]].all(), "the path leaves the start only on free cells"
     diag = (steps[:, 0] != 0) & (steps[:, 1] != 0)
-    for (r, c), (dr, dc) in zip(path[:-1][diag], steps[diag]):
+    for (r, c), (dr, dc) in zip(path[:-1][diag], steps[diag], strict=False):
         assert trav[r + dr, c] or trav[r, c + dc], "no squeezing between two blocked cells"
 
 
@@ -97,7 +97,7 @@ def test_random_grids_match_dijkstra(seed: int) -> None:
     free = np.argwhere(trav)
     starts = free[rng.choice(len(free), 4, replace=False)]
     dist = dijkstra(graph, indices=starts[:, 0] * trav.shape[1] + starts[:, 1])
-    for s, d in zip(starts, dist):
+    for s, d in zip(starts, dist, strict=False):
         for g in free[rng.choice(len(free), 10, replace=False)]:
             path = astar(trav, tuple(s), tuple(g))
             expected = d[g[0] * trav.shape[1] + g[1]]

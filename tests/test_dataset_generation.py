@@ -12,8 +12,15 @@ import pytest
 
 from indolayout.data import format as fmt
 from indolayout.data.explore import VALID_ACTIONS, CoverageExplorer, ExploreConfig, make_house_env
-from indolayout.data.generate import (FILTER_RULES, ConfigMismatchError, FilterConfig,
-                                      filter_reason, generate_dataset, get_preset, split_dir)
+from indolayout.data.generate import (
+    FILTER_RULES,
+    ConfigMismatchError,
+    FilterConfig,
+    filter_reason,
+    generate_dataset,
+    get_preset,
+    split_dir,
+)
 from indolayout.data.splits import DATASET_SPLITS, get_split
 from pointnav_env.conventions import FREE, OCCUPIED, UNKNOWN
 

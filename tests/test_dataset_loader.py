@@ -168,9 +168,9 @@ def test_augmentation_is_deterministic_in_seed_index_and_epoch(root: Path) -> No
         return [ds[i]["rgb"] for i in range(len(ds))]
 
     first, again = draw(0, 0), draw(0, 0)
-    assert all(torch.equal(x, y) for x, y in zip(first, again))
-    assert not all(torch.equal(x, y) for x, y in zip(first, draw(1, 0)))
-    assert not all(torch.equal(x, y) for x, y in zip(first, draw(0, 1)))
+    assert all(torch.equal(x, y) for x, y in zip(first, again, strict=False))
+    assert not all(torch.equal(x, y) for x, y in zip(first, draw(1, 0), strict=False))
+    assert not all(torch.equal(x, y) for x, y in zip(first, draw(0, 1), strict=False))
 
 
 def test_truncated_png_raises_corrupt_sample_error_naming_the_file(root: Path) -> None:
@@ -289,7 +289,7 @@ def test_loader_batches_do_not_depend_on_workers(root: Path) -> None:
     ds = IndoSceneDataset(root, augment=True, seed=5)
     b0, b2 = _batches(ds, 0), _batches(ds, 2)
     assert len(b0) == len(b2) == 4
-    for x, y in zip(b0, b2):
+    for x, y in zip(b0, b2, strict=False):
         assert x["house"] == y["house"] and torch.equal(x["frame"], y["frame"])
         for k in ("rgb", "layout", "visible", "pose", "flipped"):
             assert torch.equal(x[k], y[k]), k

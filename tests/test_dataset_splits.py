@@ -43,18 +43,27 @@ def test_shifted_split_holds_out_a_library_and_materials():
             assert HELD_OUT_LIBRARY not in libs and s.params.material_variant == "standard"
             assert not s.held_out
     assert not set(mats.SHIFTED_WALL_PAINTS) & set(mats.WALL_PAINTS)
-    shifted = generate_house(get_split("shifted/val").house_seeds(1)[0], get_split("shifted/val").params)
+    shifted = generate_house(
+        get_split("shifted/val").house_seeds(1)[0], get_split("shifted/val").params
+    )
     kinds = {o.texture.name.split(":")[1] for o in shifted.by_category("floor")}
     assert kinds <= {"diagonal_wood", "checker", "terrazzo"}
     standard = generate_house(1, HouseParams())
-    assert {o.texture.name.split(":")[1] for o in standard.by_category("floor")} <= set(mats.FLOOR_KINDS)
+    assert {o.texture.name.split(":")[1] for o in standard.by_category("floor")} <= set(
+        mats.FLOOR_KINDS
+    )
 
 
 def test_v2_splits_build_v2_houses_under_v2_ids(tmp_path):
     worlds = {k: s.world for k, s in DATASET_SPLITS.items()}
     assert {k for k, w in worlds.items() if w != "v1"} == {
-        "main_v2/train", "main_v2/val", "nav_v2/train", "nav_v2/val", "heldout_v2/val",
-        "main_v2/select"}
+        "main_v2/train",
+        "main_v2/val",
+        "nav_v2/train",
+        "nav_v2/val",
+        "heldout_v2/val",
+        "main_v2/select",
+    }
     assert worlds["heldout_v2/val"] == "v2_heldout"
     s = get_split("main_v2/train")
     v2 = generate_house(s.house_seeds(1)[0], s.params, world="v2")

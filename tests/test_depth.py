@@ -11,8 +11,13 @@ import pytest
 import torch
 
 from indolayout.depth.camera import backproject, transform_points, warp
-from indolayout.depth.losses import (keypoint_patch_mask, masked_mean, photometric_error,
-                                     planar_superpixels, plane_depth)
+from indolayout.depth.losses import (
+    keypoint_patch_mask,
+    masked_mean,
+    photometric_error,
+    planar_superpixels,
+    plane_depth,
+)
 from indolayout.depth.metrics import DepthMetrics
 from pointnav_env import se2
 
@@ -64,7 +69,7 @@ def test_transform_points_matches_se2():
     a_pose, b_pose = (1.0, 2.0, 0.3), (1.5, 1.6, -0.4)
     rel = torch.tensor(se2.relative(b_pose, a_pose), dtype=torch.float32)[None]
     out = transform_points(pts, rel).reshape(3, 2).T.numpy()
-    for p, q in zip(pts.reshape(3, 2).T.numpy(), out):
+    for p, q in zip(pts.reshape(3, 2).T.numpy(), out, strict=False):
         world = se2.from_frame(a_pose, np.array([p[2], -p[0]]))     # camera A -> world
         fwd_b, left_b = se2.to_frame(b_pose, world)
         np.testing.assert_allclose(q, [-left_b, p[1], fwd_b], atol=1e-5)

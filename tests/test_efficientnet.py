@@ -12,11 +12,16 @@ import torch
 from skimage import data
 
 from indolayout.models import build_model
+from indolayout.models.efficientnet_lite import (
+    PACKAGE,
+    EfficientNetLite0,
+    EfficientNetLite0Features,
+    imagenet_preprocess,
+    load_pretrained,
+    pretrained_state_dict,
+    pretrained_weights_path,
+)
 from indolayout.models.registry import MODELS
-from indolayout.models.efficientnet_lite import (PACKAGE, EfficientNetLite0,
-                                                 EfficientNetLite0Features, imagenet_preprocess,
-                                                 load_pretrained, pretrained_state_dict,
-                                                 pretrained_weights_path)
 
 CATS = {281, 282, 283, 284, 285}          # tabby, tiger cat, Persian, Siamese, Egyptian cat
 COFFEE = {967, 968, 504}                  # espresso, cup, coffee mug

@@ -94,12 +94,13 @@ def test_stop_early_fails_with_soft_spl(room_env):
 def test_never_stopping_is_truncated_at_500_without_success(open_room):
     env = gym.make("IndoPointNav-v0", scenes=[open_room], sensors=("pose",))
     env.reset(seed=1)
-    for t in range(1, 501):
+    steps = 0
+    for steps in range(1, 501):  # noqa: B007 - the step count is read after the loop
         _, _, term, trunc, info = env.step(TURN_LEFT)
         assert not term
         if trunc:
             break
-    assert t == 500 and trunc and info["time"] == 500 and info["success"] == 0.0
+    assert steps == 500 and trunc and info["time"] == 500 and info["success"] == 0.0
     env.close()
 
 
@@ -169,7 +170,7 @@ def test_same_seed_same_rollout():
         return out
 
     a, b = rollout(), rollout()
-    for (ra, pa, xa), (rb, pb, xb) in zip(a, b):
+    for (ra, pa, xa), (rb, pb, xb) in zip(a, b, strict=False):
         np.testing.assert_array_equal(ra, rb)
         np.testing.assert_array_equal(pa, pb)
         assert xa == xb

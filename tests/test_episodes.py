@@ -16,10 +16,23 @@ from scipy.spatial.transform import Rotation
 import pointnav_env.episodes as E
 from pointnav_env.conventions import difficulty_of, habitat_to_world
 from pointnav_env.episodes import (
-    DIFFICULTIES, DIFFICULTY_BANDS, EpisodeFileError, EpisodeGenerationError, EpisodeRules,
-    PointNavEpisode, generate_episodes, generate_split_episodes, habitat_quaternion_to_yaw,
-    load_episodes, load_metadata, sample_episode, save_episodes, split_quotas,
-    validate_on_navmap, yaw_to_habitat_quaternion)
+    DIFFICULTIES,
+    DIFFICULTY_BANDS,
+    EpisodeFileError,
+    EpisodeGenerationError,
+    EpisodeRules,
+    PointNavEpisode,
+    generate_episodes,
+    generate_split_episodes,
+    habitat_quaternion_to_yaw,
+    load_episodes,
+    load_metadata,
+    sample_episode,
+    save_episodes,
+    split_quotas,
+    validate_on_navmap,
+    yaw_to_habitat_quaternion,
+)
 from pointnav_env.navmap import NavMap
 from pointnav_env.scenes.geometry import box_mesh
 
@@ -73,7 +86,7 @@ def _episode(eid="e1", geo=3.0, **kw):
 
 def _assert_same(a: list[PointNavEpisode], b: list[PointNavEpisode]) -> None:
     assert len(a) == len(b)
-    for x, y in zip(a, b):
+    for x, y in zip(a, b, strict=False):
         assert x == PointNavEpisode(**{**y.to_dict(), "start_yaw": x.start_yaw})
         assert math.cos(x.start_yaw - y.start_yaw) == pytest.approx(1.0, abs=1e-12)
 

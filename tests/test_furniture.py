@@ -103,7 +103,7 @@ def test_sizes_within_ranges(category: str):
     r = SIZE_RANGES[category]
     for seed in range(24):
         m = _build(category, seed)
-        for value, (lo, hi), name in zip((m.width, m.depth, m.height), r, r._fields):
+        for value, (lo, hi), name in zip((m.width, m.depth, m.height), r, r._fields, strict=False):
             assert lo - 1e-6 <= value <= hi + 1e-6, (category, seed, name, value, (lo, hi))
 
 

@@ -7,8 +7,15 @@ import math
 import numpy as np
 import pytest
 
-from agents.global_map import (GlobalMapConfig, explored_mask, global_grid, new_global_map,
-                               planning_obstacles, probs_to_channels, register)
+from agents.global_map import (
+    GlobalMapConfig,
+    explored_mask,
+    global_grid,
+    new_global_map,
+    planning_obstacles,
+    probs_to_channels,
+    register,
+)
 from pointnav_env.conventions import local_map_grid
 
 CFG = GlobalMapConfig()

@@ -13,8 +13,13 @@ import trimesh
 
 from pointnav_env.episode_types import EpisodeFileError
 from pointnav_env.episodes import load_episodes
-from pointnav_env.habitat_dataset import (MissingScenesError, load_dataset, resolve_data_path,
-                                          resolve_scene_id, scene_name)
+from pointnav_env.habitat_dataset import (
+    MissingScenesError,
+    load_dataset,
+    resolve_data_path,
+    resolve_scene_id,
+    scene_name,
+)
 
 
 def _habitat_episode(eid, scene_id, start=(1.0, 0.0, -1.0), goal=(4.0, 0.0, -1.0), geo=3.0):

@@ -99,7 +99,9 @@ def test_furniture_inside_rooms_and_not_overlapping(seed):
     for o in furniture:
         (x0, y0, z0), (x1, y1, _) = o.mesh.bounds
         r = rooms[o.room]
-        assert r.x0 - tol <= x0 and x1 <= r.x1 + tol and r.y0 - tol <= y0 and y1 <= r.y1 + tol, o.name
+        assert r.x0 - tol <= x0 and x1 <= r.x1 + tol and r.y0 - tol <= y0 and y1 <= r.y1 + tol, (
+            o.name
+        )
         assert abs(z0) < 1e-6, o.name
     for a, b in itertools.combinations(furniture, 2):
         (ax0, ay0, _), (ax1, ay1, _) = a.mesh.bounds

@@ -101,7 +101,7 @@ def test_every_v2_room_is_on_the_main_island(v2_houses):
         nav = NavMap.from_mesh(s.combined_mesh(), floor_z=0.0)
         for r in s.rooms:
             xs, ys = np.meshgrid(np.arange(r.x0 + 0.05, r.x1, 0.1), np.arange(r.y0 + 0.05, r.y1, 0.1))
-            assert any(nav.island_of((x, y)) == 1 for x, y in zip(xs.ravel(), ys.ravel())), \
+            assert any(nav.island_of((x, y)) == 1 for x, y in zip(xs.ravel(), ys.ravel(), strict=False)), \
                 f"house_v2/{seed}: {r.name} is cut off"
 
 
@@ -203,11 +203,9 @@ def test_gym_make_plays_a_v2_split():
 def test_the_heldout_look_shares_nothing_with_standard_v2(v2_houses):
     """Photographs, Sweet Home 3D library and light moods of ``v2_heldout`` never appear in a
     standard v2 house, and the reverse."""
-    from pointnav_env.scenes.catalog_choice import HELD_OUT_LIBRARY
+    from pointnav_env.scenes.catalog_choice import HELD_OUT_LIBRARY, open_catalog_or_none
     from pointnav_env.scenes.sweethome.textures import KINDS
     from pointnav_env.scenes.v2_features import V2Params
-
-    from pointnav_env.scenes.catalog_choice import open_catalog_or_none
 
     catalog = open_catalog_or_none("auto")
     held = generate_house(1000001, world="v2_heldout", catalog=catalog)

@@ -10,9 +10,18 @@ import numpy as np
 import pytest
 import torch
 
-from agents.learned_pose import (RESIDUAL_STD, LearnedOdometry, PoseNet, PoseNetConfig,
-                                 blurred_raster, candidates, correlation_volume, load_pose_net,
-                                 pair_features, save_pose_net)
+from agents.learned_pose import (
+    RESIDUAL_STD,
+    LearnedOdometry,
+    PoseNet,
+    PoseNetConfig,
+    blurred_raster,
+    candidates,
+    correlation_volume,
+    load_pose_net,
+    pair_features,
+    save_pose_net,
+)
 from pointnav_env import se2
 
 CFG = PoseNetConfig()

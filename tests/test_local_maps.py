@@ -13,10 +13,15 @@ import numpy as np
 import pytest
 import trimesh
 
-from pointnav_env.conventions import (FREE, LOCAL_MAP_RESOLUTION as RES, LOCAL_MAP_SIZE as N,
-                                      OCCUPIED, UNKNOWN, GridSpec, local_map_grid)
-from pointnav_env.local_maps import (amodal_local_map, crop_egocentric, visibility_mask,
-                                     visible_local_map)
+from pointnav_env.conventions import FREE, OCCUPIED, UNKNOWN, GridSpec, local_map_grid
+from pointnav_env.conventions import LOCAL_MAP_RESOLUTION as RES
+from pointnav_env.conventions import LOCAL_MAP_SIZE as N
+from pointnav_env.local_maps import (
+    amodal_local_map,
+    crop_egocentric,
+    visibility_mask,
+    visible_local_map,
+)
 from pointnav_env.render import Renderer
 from pointnav_env.scenes.geometry import box_mesh
 from pointnav_env.scenes.scene import Scene, SceneMetadata, SceneObject

@@ -4,8 +4,14 @@ import pytest
 import torch
 
 from indolayout.checkpoints import CheckpointError, load_checkpoint, save_checkpoint
-from indolayout.losses import (boundary_loss, boundary_map, indolayout_loss, two_channel_bce,
-                               two_channel_targets, weighted_ce)
+from indolayout.losses import (
+    boundary_loss,
+    boundary_map,
+    indolayout_loss,
+    two_channel_bce,
+    two_channel_targets,
+    weighted_ce,
+)
 from indolayout.models import build_model
 
 

@@ -51,7 +51,9 @@ def test_average_precision_matches_sorted_computation():
     pos = np.bincount((scores[labels] * 1000).astype(int), minlength=1000)
     neg = np.bincount((scores[~labels] * 1000).astype(int), minlength=1000)
     assert average_precision(pos, neg) == pytest.approx(exact, abs=0.005)
-    assert average_precision(np.r_[np.zeros(999), 10], np.r_[10, np.zeros(999)]) == pytest.approx(1.0)
+    assert average_precision(np.r_[np.zeros(999), 10], np.r_[10, np.zeros(999)]) == pytest.approx(
+        1.0
+    )
 
 
 def test_ap_reported_with_probabilities():
@@ -102,7 +104,7 @@ def test_near_wall_recall_counts_only_cells_within_the_radius():
     assert mask[127, 64] and mask[127, 63] and mask[88, 64] and not mask[87, 64]
     assert not mask[127, 0] and not mask[0, 64]
     # 1 m disk of 0.025 m cells, half of it in front: about pi / 2 / 0.025^2 cells
-    assert abs(mask.sum() - np.pi / 2 / 0.025 ** 2) < 40
+    assert abs(mask.sum() - np.pi / 2 / 0.025**2) < 40
     target = np.full((1, 128, 128), 2, np.int64)
     target[0, 100, 50:80] = 1  # a wall 0.69 m ahead: 30 cells, all inside the disk
     target[0, 10, :] = 1  # a far wall: never counted

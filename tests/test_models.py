@@ -6,8 +6,14 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from indolayout.models import (MODELS, PatchDiscriminator, ResNet18, build_model,
-                               load_torchvision_weights, two_channel_to_classes)
+from indolayout.models import (
+    MODELS,
+    PatchDiscriminator,
+    ResNet18,
+    build_model,
+    load_torchvision_weights,
+    two_channel_to_classes,
+)
 
 TORCHVISION_RESNET18_PARAMS = 11_689_512  # torchvision's resnet18(), classifier included
 FC_PARAMS = 512 * 1000 + 1000
@@ -63,7 +69,7 @@ def test_torchvision_named_weights_load(tmp_path):
     torch.save(state, path)
     dst = ResNet18()
     assert sorted(load_torchvision_weights(dst, path)) == ["fc.bias", "fc.weight"]
-    for (k, a), b in zip(src.state_dict().items(), dst.state_dict().values()):
+    for (k, a), b in zip(src.state_dict().items(), dst.state_dict().values(), strict=False):
         assert torch.equal(a, b), k
     bad = tmp_path / "bad.pth"
     torch.save({"conv1.weight": torch.zeros(1)}, bad)
@@ -96,7 +102,7 @@ def test_one_step_lowers_the_loss_on_a_fixed_batch():
 
 
 def test_two_channel_conversion_rule():
-    logit = lambda p: torch.logit(torch.tensor(p))  # noqa: E731
+    logit = lambda p: torch.logit(torch.tensor(p))
     cells = torch.stack([torch.stack([logit(0.9), logit(0.9)]),   # occupied
                          torch.stack([logit(0.2), logit(0.9)]),   # free
                          torch.stack([logit(0.9), logit(0.3)])])  # unexplored -> unknown

@@ -50,7 +50,7 @@ def test_detour_around_a_wall(wall_floor):
     np.testing.assert_allclose(path[-1], b)
     length = np.linalg.norm(np.diff(path, axis=0), axis=1).sum()
     assert length == pytest.approx(g, rel=0.04)
-    for p, q in zip(path[:-1], path[1:]):
+    for p, q in zip(path[:-1], path[1:], strict=False):
         assert wall_floor.line_navigable(p, q)
     assert path[:, 1].max() > 7.0  # it goes round the end of the wall
 

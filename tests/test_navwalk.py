@@ -12,8 +12,13 @@ import pytest
 from indolayout.data import format as fmt
 from indolayout.data.dataset import IndoSceneDataset
 from indolayout.data.explore import VALID_ACTIONS, make_house_env
-from indolayout.data.generate import (FilterConfig, filter_reason, generate_dataset, get_preset,
-                                      split_dir)
+from indolayout.data.generate import (
+    FilterConfig,
+    filter_reason,
+    generate_dataset,
+    get_preset,
+    split_dir,
+)
 from indolayout.data.navwalk import NavigationWalker, NavWalkConfig
 from indolayout.data.splits import DATASET_SPLITS, get_split
 from pointnav_env.scenes.house import generate_house

@@ -9,10 +9,18 @@ import pytest
 from scipy.stats import truncnorm
 
 from pointnav_env.env import MOVE_FORWARD, TURN_LEFT, IndoPointNavEnv
-from pointnav_env.noise import (FORWARD_TRANSLATION, ODOMETRY_STD, TURN_ROTATION, NoiseConfig,
-                                Odometry, actuation_delta)
+from pointnav_env.noise import (
+    FORWARD_TRANSLATION,
+    ODOMETRY_STD,
+    TURN_ROTATION,
+    NoiseConfig,
+    Odometry,
+    actuation_delta,
+)
 
-FAST = dict(split="val", num_scenes=1, catalog="none", sensors=("pose", "pointgoal_with_gps_compass"))
+FAST = dict(
+    split="val", num_scenes=1, catalog="none", sensors=("pose", "pointgoal_with_gps_compass")
+)
 
 
 def _expected(mean, var, low=None):
@@ -120,8 +128,9 @@ def test_info_reports_the_pose_sensor_drift():
     c, s = math.cos(t0), math.sin(t0)
     dx, dy = env.sim.agent.x - x0, env.sim.agent.y - y0
     true_xy = np.array([c * dx + s * dy, -s * dx + c * dy])
-    assert info["odometry_error"] == pytest.approx(float(np.hypot(*(obs["pose"][:2] - true_xy))),
-                                                   abs=1e-5)
+    assert info["odometry_error"] == pytest.approx(
+        float(np.hypot(*(obs["pose"][:2] - true_xy))), abs=1e-5
+    )
     assert info["odometry_error"] > 0 and info["odometry_heading_error"] > 0
     env.close()
     clean = IndoPointNavEnv(**FAST)

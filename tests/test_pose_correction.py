@@ -8,7 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from agents.global_map import GlobalMapConfig, global_grid, new_global_map, probs_to_channels, register
+from agents.global_map import (
+    GlobalMapConfig,
+    global_grid,
+    new_global_map,
+    probs_to_channels,
+    register,
+)
 from agents.pose_correction import PoseCorrectionConfig, compose_increment, match_pose
 from pointnav_env.conventions import FREE, OCCUPIED, local_map_grid
 

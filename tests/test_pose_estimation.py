@@ -46,7 +46,7 @@ def test_depthmap_corrects_the_drift_and_ignores_the_mappers_map(noisy_walk):
                 lambda o: one_hot(rng.integers(0, 3, (128, 128)).astype(np.uint8)))
     np.testing.assert_array_equal(oracle, junk)  # a learned mapper's guesses cannot move it
     odometry = np.array([np.asarray(o["pose"], np.float64) for o in observations])
-    err = lambda p: float(np.hypot(*(p[-1, :2] - truth[-1, :2])))  # noqa: E731
+    err = lambda p: float(np.hypot(*(p[-1, :2] - truth[-1, :2])))
     assert err(odometry) > 0.05  # the noise is real
     assert err(oracle) < 0.5 * err(odometry)
     # the scan source does use the given local map: junk maps change its estimate
@@ -62,7 +62,9 @@ def test_none_is_the_sensor_and_bad_input_is_named(noisy_walk):
     est = PoseEstimator("none")
     for o in observations[:5]:
         np.testing.assert_array_equal(est.update(o), np.asarray(o["pose"], np.float64))
-    with pytest.raises(ValueError, match="valid: " + ", ".join(POSE_ESTIMATORS).replace("+", r"\+")):
+    with pytest.raises(
+        ValueError, match="valid: " + ", ".join(POSE_ESTIMATORS).replace("+", r"\+")
+    ):
         PoseEstimator("gps")
     with pytest.raises(ValueError, match="depth sensor"):
         PoseEstimator("depth+depthmap").update({"pose": np.zeros(3)})
@@ -83,8 +85,9 @@ def test_each_depth_estimator_brings_its_rules_and_keeps_the_callers():
         assert getattr(man, key) == value and getattr(plain, key) != value
     sub = PoseEstimator("depth+submap").depth_odometry_cfg
     assert sub.submap_keyframes == man.submap_keyframes and sub.manhattan_gain == 0
-    mine = PoseEstimator("depth+manhattan",
-                         depth_odometry=DepthOdometryConfig(manhattan_gain=0.5)).depth_odometry_cfg
+    mine = PoseEstimator(
+        "depth+manhattan", depth_odometry=DepthOdometryConfig(manhattan_gain=0.5)
+    ).depth_odometry_cfg
     assert mine.manhattan_gain == 0.5 and mine.min_height_span == man.min_height_span
     far = PoseEstimator("depth+manhattan6m").depth_odometry_cfg
     assert far.max_range == 6.0 and man.max_range == plain.max_range == 4.0

@@ -34,4 +34,6 @@ def test_clock_accumulates_over_runs_and_saves_with_checkpoints(tmp_path):
 def test_clock_falls_back_to_an_older_summary(tmp_path):
     (tmp_path / "summary.json").write_text(json.dumps({"train_seconds": 937.3}))
     assert TrainingClock(tmp_path).total == 937.3
-    assert timing(TrainingClock(tmp_path), 1_000_000)["steps_per_second"] == pytest.approx(1066.9, abs=0.1)
+    assert timing(TrainingClock(tmp_path), 1_000_000)["steps_per_second"] == pytest.approx(
+        1066.9, abs=0.1
+    )

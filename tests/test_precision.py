@@ -8,8 +8,13 @@ import pytest
 import torch
 
 from indolayout import precision as prec
-from indolayout.precision import (autocast_context, cpu_description, cpu_flags,
-                                  cpu_has_native_bf16, resolve_precision)
+from indolayout.precision import (
+    autocast_context,
+    cpu_description,
+    cpu_flags,
+    cpu_has_native_bf16,
+    resolve_precision,
+)
 
 SAPPHIRE_RAPIDS = """processor\t: 0
 vendor_id\t: GenuineIntel
@@ -41,9 +46,17 @@ def test_flags_are_parsed_from_the_first_processor():
     assert cpu_description("") == {"model_name": "", "flags": ""}
 
 
-@pytest.mark.parametrize("text, native", [(SAPPHIRE_RAPIDS, True), (AMX_ONLY, True),
-                                          (SKYLAKE, False), (ZEN2, False), (ARM, False),
-                                          ("", False)])
+@pytest.mark.parametrize(
+    "text, native",
+    [
+        (SAPPHIRE_RAPIDS, True),
+        (AMX_ONLY, True),
+        (SKYLAKE, False),
+        (ZEN2, False),
+        (ARM, False),
+        ("", False),
+    ],
+)
 def test_auto_picks_bf16_only_with_native_bf16(text, native):
     assert cpu_has_native_bf16(text) is native
     assert resolve_precision("auto", "cpu", cpuinfo=text) == ("bf16" if native else "fp32")

@@ -44,7 +44,7 @@ def _rollout(env, seed: int, steps: int = 12):
 
 def _same(a, b):
     assert len(a) == len(b)
-    for x, y in zip(a, b):
+    for x, y in zip(a, b, strict=False):
         assert x.keys() == y.keys()
         for k in x:
             np.testing.assert_array_equal(x[k], y[k], err_msg=k)
@@ -63,7 +63,9 @@ def test_env_checkers(env_id):
         warnings.filterwarnings("ignore", message=".*maximum value is infinity.*")
         # SB3's CnnPolicy advice on image-shaped spaces (float depth in metres, the waypoint
         # env's float 0/1 occupancy crop below CnnPolicy's minimum size): not an API error
-        warnings.filterwarnings("ignore", message=".*(is an image|minimal resolution for an image).*")
+        warnings.filterwarnings(
+            "ignore", message=".*(is an image|minimal resolution for an image).*"
+        )
         check_env(env, skip_render_check=True)
         sb3_check_env(env, warn=True)
     env.close()
@@ -75,7 +77,9 @@ def test_seeded_determinism_and_seed_sensitivity(env_id):
     a, b = _rollout(envs[0], 5), _rollout(envs[1], 5)
     _same(a, b)
     c = _rollout(envs[0], 6)
-    assert any(not np.array_equal(x[k], y[k]) for x, y in zip(a, c) for k in x if k in y)
+    assert any(
+        not np.array_equal(x[k], y[k]) for x, y in zip(a, c, strict=False) for k in x if k in y
+    )
     for e in envs:
         e.close()
 

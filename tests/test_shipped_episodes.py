@@ -44,7 +44,7 @@ def test_shipped_file_equals_a_fresh_generation(name: str) -> None:
     shipped = load_episodes(shipped_episode_file(split, n, k, seed))
     fresh = generate_split_episodes(split, k, num_scenes=n, seed=seed, progress=False)
     assert len(fresh) == len(shipped)
-    for a, b in zip(fresh, shipped):
+    for a, b in zip(fresh, shipped, strict=False):
         assert (a.episode_id, a.scene_id, a.difficulty) == (b.episode_id, b.scene_id, b.difficulty)
         np.testing.assert_allclose(a.start_position, b.start_position, atol=1e-5)
         np.testing.assert_allclose(a.goal_position, b.goal_position, atol=1e-5)

@@ -16,12 +16,19 @@ def _floor(x0=0.0, y0=0.0, x1=6.0, y1=6.0):
 
 
 def _table(cx, cy, w=1.2, d=0.8, h=0.75, leg=0.05):
-    parts = [box_mesh([cx - w / 2, cy - d / 2, h - 0.04], [cx + w / 2, cy + d / 2, h], (150, 100, 60))]
+    parts = [
+        box_mesh([cx - w / 2, cy - d / 2, h - 0.04], [cx + w / 2, cy + d / 2, h], (150, 100, 60))
+    ]
     for sx in (-1, 1):
         for sy in (-1, 1):
             lx, ly = cx + sx * (w / 2 - leg / 2), cy + sy * (d / 2 - leg / 2)
-            parts.append(box_mesh([lx - leg / 2, ly - leg / 2, 0.0], [lx + leg / 2, ly + leg / 2, h - 0.04],
-                                  (150, 100, 60)))
+            parts.append(
+                box_mesh(
+                    [lx - leg / 2, ly - leg / 2, 0.0],
+                    [lx + leg / 2, ly + leg / 2, h - 0.04],
+                    (150, 100, 60),
+                )
+            )
     return parts
 
 
@@ -93,7 +100,9 @@ def test_overhead_geometry_does_not_block():
 def test_floor_height_detection_and_no_floor_error():
     raised = _floor()
     raised.apply_translation([0, 0, 0.37])
-    assert detect_floor_height(trimesh.util.concatenate([raised, *_table(3, 3)])) == pytest.approx(0.37)
+    assert detect_floor_height(trimesh.util.concatenate([raised, *_table(3, 3)])) == pytest.approx(
+        0.37
+    )
     wall_only = trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [1, 0, 1]], [[0, 1, 2]])
     with pytest.raises(NoFloorError, match="up axis"):
         detect_floor_height(wall_only)

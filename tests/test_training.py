@@ -11,10 +11,9 @@ import torch
 
 from indolayout.checkpoints import CheckpointError, load_checkpoint
 from indolayout.inference import check_rgb, logits_to_classes, logits_to_probs, predict
+from indolayout.models.registry import MODELS
 from indolayout.train import Trainer, get_train_config, lr_factor, train
 from indolayout.weights import load_mapper, resolve_checkpoint, ship, shipped_path
-from indolayout.models.registry import MODELS
-
 
 #: every model experiments.train_mapper trains, from the registry
 LAYOUT_MODELS = [n for n, s in MODELS.items() if s.trainer == "experiments.train_mapper"]
@@ -86,7 +85,7 @@ def test_interrupted_run_resumes_exactly(toy_layout_root, tmp_path):
     train(cfg, tmp_path / "part", progress=False)  # resumes at step 2
     a, _ = load_checkpoint(tmp_path / "full" / "last.pt")
     b, _ = load_checkpoint(tmp_path / "part" / "last.pt")
-    for (k, x), y in zip(a.state_dict().items(), b.state_dict().values()):
+    for (k, x), y in zip(a.state_dict().items(), b.state_dict().values(), strict=False):
         assert torch.allclose(x.float(), y.float(), atol=1e-6), k
 
 
@@ -233,12 +232,12 @@ def test_fine_tune_starts_from_the_checkpoint_weights(runs, toy_layout_root, tmp
     start, _ = load_checkpoint(src)
     trainer = Trainer(_cfg(toy_layout_root, model="ans", init_from=str(src), max_steps=1),
                       tmp_path / "ft", progress=False)
-    for (k, x), y in zip(start.state_dict().items(), trainer.model.state_dict().values()):
+    for (k, x), y in zip(start.state_dict().items(), trainer.model.state_dict().values(), strict=False):
         assert torch.equal(x.float(), y.float()), k
     fresh = Trainer(_cfg(toy_layout_root, model="ans", max_steps=1), tmp_path / "fresh",
                     progress=False)
     assert any(not torch.equal(x, y) for x, y in zip(start.state_dict().values(),
-                                                      fresh.model.state_dict().values()))
+                                                      fresh.model.state_dict().values(), strict=False))
     with pytest.raises(ValueError, match="holds a 'ans' model"):
         Trainer(_cfg(toy_layout_root, model="occant", init_from=str(src)), tmp_path / "x",
                 progress=False)

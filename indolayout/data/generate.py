@@ -141,7 +141,7 @@ def downsample_obs(obs: dict, scale: int) -> dict:
     integer ``scale``; the 128 x 128 labels are unchanged."""
     if scale == 1:
         return obs
-    import cv2  # noqa: PLC0415
+    import cv2
 
     rgb = np.asarray(obs["rgb"])
     h, w = rgb.shape[0] // scale, rgb.shape[1] // scale
@@ -163,7 +163,7 @@ class ConfigMismatchError(ValueError):
 
 def resolve_catalog(choice: str) -> str:
     """``"none"`` or the folder of the Sweet Home 3D catalog that ``choice`` opens."""
-    from pointnav_env.scenes.catalog_choice import open_catalog_or_none  # noqa: PLC0415
+    from pointnav_env.scenes.catalog_choice import open_catalog_or_none
 
     cat = open_catalog_or_none(choice)
     return "none" if cat is None else str(cat.catalog_dir)
@@ -212,8 +212,8 @@ def build_house(key: str, seed: int, config: DatasetConfig, folder: str | Path,
                 catalog_resolved: str, on_frame: Callable[[str, int], None] | None = None,
                 progress: bool = False) -> HouseResult:
     """Explore one house and write ``<folder>/house_<seed>/`` (via ``.tmp``)."""
-    from pointnav_env.scenes.catalog_choice import open_catalog_or_none  # noqa: PLC0415
-    from pointnav_env.scenes.house import generate_house  # noqa: PLC0415
+    from pointnav_env.scenes.catalog_choice import open_catalog_or_none
+    from pointnav_env.scenes.house import generate_house
 
     t0 = time.perf_counter()
     split = get_split(key)
@@ -231,7 +231,7 @@ def build_house(key: str, seed: int, config: DatasetConfig, folder: str | Path,
     poses, recorded, coverage, collisions = [], 0, 0.0, 0
     bar = None
     if progress:
-        from tqdm import tqdm  # noqa: PLC0415
+        from tqdm import tqdm
 
         bar = tqdm(total=config.frames_per_house, desc=name, unit="frame", leave=False)
     try:
@@ -371,7 +371,7 @@ def generate_dataset(config: DatasetConfig, out: str | Path, splits: Sequence[st
                 shutil.rmtree(tmp)
             if fmt.read_house_json(folder / name) is None:
                 tasks.append((key, seed, config, str(folder), catalog_resolved))
-    from tqdm import tqdm  # noqa: PLC0415
+    from tqdm import tqdm
 
     bar = tqdm(total=len(tasks), desc="houses", unit="house", disable=not progress)
     if workers == 1 or len(tasks) <= 1:

@@ -35,7 +35,7 @@ class DepthMetrics:
         gt = np.asarray(gt, np.float64).reshape(len(gt), -1)
         if pred.shape != gt.shape:
             raise ValueError(f"pred and gt differ in shape: {pred.shape} vs {gt.shape}")
-        for p, g in zip(pred, gt):
+        for p, g in zip(pred, gt, strict=False):
             valid = (g >= self.min_depth) & (g <= self.max_depth) & np.isfinite(g)
             if not valid.any():
                 continue

@@ -24,8 +24,13 @@ from tqdm import tqdm
 
 from indolayout.checkpoints import read_checkpoint, save_checkpoint, unpack_state
 from indolayout.depth.camera import backproject, warp
-from indolayout.depth.losses import (edge_aware_smoothness, log_l1, masked_mean,
-                                     photometric_error, plane_depth)
+from indolayout.depth.losses import (
+    edge_aware_smoothness,
+    log_l1,
+    masked_mean,
+    photometric_error,
+    plane_depth,
+)
 from indolayout.depth.metrics import DepthMetrics
 from indolayout.depth.pairs import DepthFrames, FramePairs, PairRules
 from indolayout.models import build_model

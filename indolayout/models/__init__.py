@@ -10,10 +10,19 @@ from typing import Any
 
 from torch import nn
 
-from indolayout.models.baselines import (ANSRGB, ANSConfig, OccAnt, OccAntConfig,
-                                         two_channel_to_classes)
-from indolayout.models.efficientnet_lite import (EfficientNetLite0, EfficientNetLite0Features,
-                                                 load_pretrained, pretrained_weights_path)
+from indolayout.models.baselines import (
+    ANSRGB,
+    ANSConfig,
+    OccAnt,
+    OccAntConfig,
+    two_channel_to_classes,
+)
+from indolayout.models.efficientnet_lite import (
+    EfficientNetLite0,
+    EfficientNetLite0Features,
+    load_pretrained,
+    pretrained_weights_path,
+)
 from indolayout.models.encoders import ENCODER_CHANNELS, ENCODERS, build_encoder
 from indolayout.models.indolayout_net import IndoLayout, IndoLayoutConfig, PatchDiscriminator
 from indolayout.models.registry import MODELS, ModelSpec, get_spec

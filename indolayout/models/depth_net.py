@@ -71,7 +71,7 @@ class DepthRGB(nn.Module):
         ch = self.encoder.channels                      # strides 4, 8, 16, 32
         widths = (128, 96, 64)                          # decoder at strides 16, 8, 4
         self.up, cin = nn.ModuleList(), ch[3]
-        for skip, w in zip((ch[2], ch[1], ch[0]), widths):
+        for skip, w in zip((ch[2], ch[1], ch[0]), widths, strict=False):
             self.up.append(nn.ModuleDict({"reduce": _block(cin, w), "fuse": _block(w + skip, w)}))
             cin = w
         self.head = nn.Sequential(_block(cin, 32), nn.Upsample(scale_factor=2, mode="bilinear",
@@ -83,7 +83,7 @@ class DepthRGB(nn.Module):
         _check(rgb, self.config.input_size, "DepthRGB")
         feats = self.encoder.encode(rgb)
         x = feats[3]
-        for stage, skip in zip(self.up, (feats[2], feats[1], feats[0])):
+        for stage, skip in zip(self.up, (feats[2], feats[1], feats[0]), strict=False):
             x = stage["reduce"](x)
             x = F.interpolate(x, size=skip.shape[-2:], mode="bilinear", align_corners=False)
             x = stage["fuse"](torch.cat([x, skip], 1))

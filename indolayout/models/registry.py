@@ -10,8 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from indolayout.models.depth_net import DepthRGB, DepthRGBConfig
 from indolayout.models.baselines import ANSRGB, ANSConfig, OccAnt, OccAntConfig
+from indolayout.models.depth_net import DepthRGB, DepthRGBConfig
 from indolayout.models.indolayout_net import IndoLayout, IndoLayoutConfig
 
 

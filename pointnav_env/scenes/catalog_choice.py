@@ -13,7 +13,7 @@ TRAIN_LIBRARIES: tuple[str, ...] = ("BlendSwap-CC-0", "BlendSwap-CC-BY", "KatorL
 def open_catalog_or_none(choice: str | Path | None):
     """``"auto"``: the installed catalog if present, else ``None``; ``"none"``/``None``: no
     catalog; a path: that catalog (a missing path raises ``FileNotFoundError``)."""
-    from pointnav_env.scenes.sweethome import SweetHomeCatalog  # noqa: PLC0415
+    from pointnav_env.scenes.sweethome import SweetHomeCatalog
 
     if choice is None or str(choice).lower() == "none":
         return None

@@ -191,7 +191,7 @@ def _scene_objects(meshes: list[tuple[str, trimesh.Trimesh]], transform: np.ndar
 def _decimated(g: trimesh.Trimesh, keep: float) -> trimesh.Trimesh:
     """``g`` decimated to about ``keep`` of its faces (at least 4), its albedo per vertex
     taken from the nearest original vertex (a texture becomes its mean colour)."""
-    from scipy.spatial import cKDTree  # noqa: PLC0415
+    from scipy.spatial import cKDTree
 
     target = max(4, int(round(len(g.faces) * keep)))
     if target >= len(g.faces):
@@ -240,7 +240,7 @@ def _apply_obj_vertex_colors(path: Path, meshes: list[tuple[str, trimesh.Trimesh
     if table is None:
         return
     positions, colors = table
-    from scipy.spatial import cKDTree  # noqa: PLC0415
+    from scipy.spatial import cKDTree
 
     tree = cKDTree(positions)
     for _, g in meshes:

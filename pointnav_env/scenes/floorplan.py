@@ -159,7 +159,7 @@ def _strip(rng: np.random.Generator, region: Rect, n: int, min_side: float,
     edges = np.concatenate([[0.0], np.cumsum(w)])
     edges = [_snap(e) for e in edges[:-1]] + [length]
     out = []
-    for a, b in zip(edges[:-1], edges[1:]):
+    for a, b in zip(edges[:-1], edges[1:], strict=False):
         if along_x:
             out.append(Rect(region.x0 + a, region.y0, region.x0 + b, region.y1))
         else:
@@ -238,7 +238,7 @@ def _assign_types(rng: np.random.Generator, rects: list[Rect]) -> list[str]:
     if n == 3:
         wanted = ["bedroom"]
     rng.shuffle(rest)
-    for i, t in zip(rest, wanted):
+    for i, t in zip(rest, wanted, strict=False):
         types[i] = t
     for i in rest:
         types[i] = types[i] or "bedroom"
@@ -344,7 +344,7 @@ def _try_plan(rng: np.random.Generator, p: FloorPlanParams) -> FloorPlan:
     if cut:
         rects = _cut_corner(rng, rects, fp)
     types = _assign_types(rng, rects)
-    rooms = [PlanRoom(f"{t}_{k}", t, r) for k, (t, r) in enumerate(zip(types, rects))]
+    rooms = [PlanRoom(f"{t}_{k}", t, r) for k, (t, r) in enumerate(zip(types, rects, strict=False))]
     if corridor is not None:
         rooms.append(PlanRoom(f"corridor_{len(rooms)}", "corridor", corridor))
     doors = _connect(rng, rooms, p)

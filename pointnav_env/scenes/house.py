@@ -17,8 +17,15 @@ from pointnav_env.scenes import materials as mats
 from pointnav_env.scenes.floorplan import FloorPlan, FloorPlanParams, generate_floor_plan
 from pointnav_env.scenes.geometry import box_faces, colored_mesh, grid_face, planar_uv
 from pointnav_env.scenes.placement import FurnishParams, furnish_room
-from pointnav_env.scenes.scene import (Doorway, Light, Room, Scene, SceneMetadata, SceneObject,
-                                       Texture)
+from pointnav_env.scenes.scene import (
+    Doorway,
+    Light,
+    Room,
+    Scene,
+    SceneMetadata,
+    SceneObject,
+    Texture,
+)
 from pointnav_env.scenes.walls import WallPiece, cut_doors, perpendicular_thickness, wall_pieces
 
 LIGHT_CELL = 0.5  # m: size of the grid cells that carry baked lighting on big surfaces
@@ -88,9 +95,9 @@ def _interior(plan: FloorPlan, pieces: list[WallPiece]) -> dict[str, tuple[float
     for r in plan.rooms:
         q = r.rect
 
-        def side(axis: str, const: float, lo: float, hi: float) -> float:
+        def side(axis: str, const: float, lo: float, hi: float, room: str = r.name) -> float:
             ts = [p.thickness for p in pieces if p.axis == axis and abs(p.const - const) < 1e-6
-                  and p.hi > lo + 1e-6 and p.lo < hi - 1e-6 and r.name in (p.side_neg, p.side_pos)]
+                  and p.hi > lo + 1e-6 and p.lo < hi - 1e-6 and room in (p.side_neg, p.side_pos)]
             return max(ts, default=0.0) / 2
 
         out[r.name] = (q.x0 + side("y", q.x0, q.y0, q.y1), q.y0 + side("x", q.y0, q.x0, q.x1),
@@ -318,8 +325,7 @@ def generate_house(seed: int | np.random.Generator, params: HouseParams | None =
     if world not in WORLDS:
         raise ValueError(f"unknown world {world!r}; valid: {', '.join(WORLDS)}")
     if world in ("v2", "v2_heldout"):
-        from pointnav_env.scenes.house_v2 import (V2_HELDOUT, V2_HELDOUT_HOUSE,  # noqa: PLC0415
-                                                  generate_house_v2)
+        from pointnav_env.scenes.house_v2 import V2_HELDOUT, V2_HELDOUT_HOUSE, generate_house_v2
 
         if world == "v2_heldout":
             return generate_house_v2(seed, params or V2_HELDOUT_HOUSE, catalog, V2_HELDOUT)

@@ -28,15 +28,30 @@ from pointnav_env.conventions import AGENT_RADIUS
 from pointnav_env.scenes import materials as mats
 from pointnav_env.scenes.catalog_choice import HELD_OUT_LIBRARY, TRAIN_LIBRARIES
 from pointnav_env.scenes.floorplan import FloorPlanError, FloorPlanParams, generate_floor_plan
-from pointnav_env.scenes.house import (HouseParams, _build_floors, _build_walls, _Builder,
-                                       _dedup, _furnish_rooms, _structure)
+from pointnav_env.scenes.house import (
+    HouseParams,
+    _build_floors,
+    _build_walls,
+    _Builder,
+    _dedup,
+    _furnish_rooms,
+    _structure,
+)
 from pointnav_env.scenes.materials import SurfaceMaterial
 from pointnav_env.scenes.placement import FurnishParams
 from pointnav_env.scenes.reachability import unreachable_rooms
 from pointnav_env.scenes.scene import Doorway, Room, Scene, SceneMetadata, SceneObject, Texture
 from pointnav_env.scenes.sweethome import textures as photos
-from pointnav_env.scenes.v2_features import (V2Params, corner_mesh, cut_corners, door_leaves,
-                                             leaf_mesh, mood_lights, open_plan, room_moods)
+from pointnav_env.scenes.v2_features import (
+    V2Params,
+    corner_mesh,
+    cut_corners,
+    door_leaves,
+    leaf_mesh,
+    mood_lights,
+    open_plan,
+    room_moods,
+)
 
 V2_HOUSE = HouseParams(
     plan=FloorPlanParams(corridor_prob=0.6, corridor_width=(0.9, 1.3), extra_door_prob=0.45,

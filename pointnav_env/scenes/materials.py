@@ -173,7 +173,7 @@ def terrazzo_texture(rng: np.random.Generator, base: np.ndarray) -> np.ndarray:
     n = int(rng.integers(150, 300))
     ys, xs = rng.integers(0, s, n), rng.integers(0, s, n)
     cols = rng.uniform(0.4, 1.3, (n, 1)) * base
-    for y, x, c in zip(ys, xs, cols):
+    for y, x, c in zip(ys, xs, cols, strict=False):
         cv2.circle(img, (int(x), int(y)), int(rng.integers(1, 4)), c.tolist(), -1)
     return np.clip(img, 0, 255).astype(np.uint8)
 
@@ -195,8 +195,9 @@ def _shifted_floor(rng: np.random.Generator, name: str) -> SurfaceMaterial:
     return SurfaceMaterial(Texture(f"{name}:{kind}", img), float(repeat), (255, 255, 255))
 
 
-def floor_material(rng: np.random.Generator, room_type: str, name: str,
-                   variant: str = "standard") -> SurfaceMaterial:
+def floor_material(
+    rng: np.random.Generator, room_type: str, name: str, variant: str = "standard"
+) -> SurfaceMaterial:
     """A floor for ``room_type``: kind drawn from :data:`ROOM_FLOORS`, colours jittered;
     ``variant="shifted"`` draws from patterns and tones the standard variant never uses."""
     if variant == "shifted":
@@ -204,7 +205,10 @@ def floor_material(rng: np.random.Generator, room_type: str, name: str,
     kind = _weighted_choice(rng, ROOM_FLOORS.get(room_type, ROOM_FLOORS["living_room"]))
     if kind == "wood":
         base = _jitter(_pick(rng, WOOD_TONES), rng)
-        img, repeat = wood_texture(rng, base, n_planks=int(rng.integers(3, 6))), rng.uniform(0.6, 1.0)
+        img, repeat = (
+            wood_texture(rng, base, n_planks=int(rng.integers(3, 6))),
+            rng.uniform(0.6, 1.0),
+        )
     elif kind == "tile":
         base = _jitter(_pick(rng, TILE_TONES), rng, 8)
         n = int(rng.integers(1, 3))
@@ -218,8 +222,9 @@ def floor_material(rng: np.random.Generator, room_type: str, name: str,
     return SurfaceMaterial(Texture(f"{name}:{kind}", img), float(repeat), (255, 255, 255))
 
 
-def wall_material(rng: np.random.Generator, name: str, plaster: Texture,
-                  variant: str = "standard") -> SurfaceMaterial:
+def wall_material(
+    rng: np.random.Generator, name: str, plaster: Texture, variant: str = "standard"
+) -> SurfaceMaterial:
     """Painted plaster: a paint colour from :data:`WALL_PAINTS` (or the shifted paints),
     jittered."""
     paints = SHIFTED_WALL_PAINTS if variant == "shifted" else WALL_PAINTS

@@ -319,7 +319,7 @@ def _clutter_pose(rng, room: Room, model: FurnitureModel, p: FurnishParams):
 def _place_clutter(rng, g: _RoomGrid, p: FurnishParams) -> tuple[list, int]:
     """Clutter items for the room (Poisson, ``clutter_per_m2`` x area, more when messy).
     Returns the placed (model, pose) pairs and how many did not fit."""
-    from pointnav_env.scenes.furniture.clutter import make_clutter  # noqa: PLC0415
+    from pointnav_env.scenes.furniture.clutter import make_clutter
 
     rate = p.clutter_per_m2 * (p.messy_factor if rng.random() < p.messy_room_prob else 1.0)
     placed, missed = [], 0

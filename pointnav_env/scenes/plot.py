@@ -21,13 +21,13 @@ def plot_scene(scene: Scene, navmap: NavMap, out: str | Path, views: int = 4,
                seed: int = 0, image_size: int = 256) -> Path:
     """Write a PNG: the plan on the left, ``views`` egocentric RGB views on the right, each
     marked on the plan by an arrow. Returns the path written."""
-    import matplotlib  # noqa: PLC0415
+    import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-    from matplotlib.patches import Rectangle  # noqa: PLC0415
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
 
-    from pointnav_env.render import Renderer  # noqa: PLC0415
+    from pointnav_env.render import Renderer
 
     g = navmap.grid
     extent = (g.x_min, g.x_max, g.y_min, g.y_max)

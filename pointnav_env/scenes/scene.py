@@ -7,7 +7,6 @@ Everything is in the world frame of :mod:`pointnav_env.conventions` (Z up, metre
 from __future__ import annotations
 
 import dataclasses
-
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -206,7 +205,7 @@ class Scene:
     def fingerprint(self) -> str:
         """16 hex digits of sha256 over every object's name, geometry, colours and texture,
         the lights and the ambient level: equal exactly when the scene is."""
-        import hashlib  # noqa: PLC0415
+        import hashlib
 
         h = hashlib.sha256()
         for o in self.objects:

@@ -148,7 +148,8 @@ def _room_side(plan: FloorPlan, door: PlanDoor, room: str) -> float:
 def door_leaves(rng: np.random.Generator, plan: FloorPlan, openings: list[PlanDoor],
                 wall_thickness: float, v: V2Params) -> list[DoorLeaf]:
     """Leaves on most interior doorways (not openings), hinged at a drawn jamb, swung into a
-    drawn room (never into a corridor) by ``door_angle_deg``; on a door the plan cannot do without (a bridge) the
+    drawn room (never into a corridor) by ``door_angle_deg``; on a door the plan cannot do without
+    (a bridge) the
     angle leaves ``min_passage`` between the leaf's tip and the far jamb."""
     must = bridges(plan)
     out = []

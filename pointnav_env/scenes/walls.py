@@ -72,7 +72,7 @@ def wall_pieces(plan: FloorPlan, interior_t: float, exterior_t: float) -> list[W
     probe = 1e-3
     for axis in ("x", "y"):
         for const, pts in _lines(plan, axis).items():
-            for a, b in zip(pts[:-1], pts[1:]):
+            for a, b in zip(pts[:-1], pts[1:], strict=False):
                 m = 0.5 * (a + b)
                 if axis == "x":
                     neg, pos = _room_at(plan, m, const - probe), _room_at(plan, m, const + probe)

@@ -37,29 +37,98 @@ Every name is importable from this package, as before the split.
 
 from __future__ import annotations
 
-from pointnav_env.scenes.furniture.assemblies import (_apron, _corners, _doors, _drawers,
-                                                      _handle, _hollow, _hseam, _legs, _vseam)
+from pointnav_env.scenes.furniture.assemblies import (
+                                                      _apron,
+                                                      _corners,
+                                                      _doors,
+                                                      _drawers,
+                                                      _handle,
+                                                      _hollow,
+                                                      _hseam,
+                                                      _legs,
+                                                      _vseam,
+)
 from pointnav_env.scenes.furniture.bathroom import _build_bathtub, _build_sink, _build_toilet
-from pointnav_env.scenes.furniture.decor import (_build_lamp, _build_plant, _build_rug,
-                                                 _foliage_blobs, _spiky_leaves)
-from pointnav_env.scenes.furniture.draws import (_T, _chance, _draw_size, _jitter, _jitter_many,
-                                                 _main_color, _metal, _palette_rgb, _pick,
-                                                 _rgba, _shade, _u)
-from pointnav_env.scenes.furniture.primitives import (_BOX_TRIS, _SPHERE_TRIS, _aabb,
-                                                      _assemble, _box, _cylinder, _ellipsoid,
-                                                      _finish, _frustum, _Part, _tilted)
-from pointnav_env.scenes.furniture.registry import (FURNITURE_BUILDERS, FurnitureBuilder,
-                                                    make_furniture)
-from pointnav_env.scenes.furniture.specs import (_BAR, _BLOCKS_VIEW, _BOOKS, _CASE, _FABRICS,
-                                                 _FOLIAGE, _LINEN, _MAIN_PALETTES, _PLACEMENT,
-                                                 _PROUD, _SCREEN, _SEAM, _SOIL, _WOODS, PALETTES,
-                                                 RGB, SIZE_RANGES, Range, SizeRange)
-from pointnav_env.scenes.furniture.storage import (_books, _build_bookcase, _build_cabinet,
-                                                   _build_dresser, _build_fridge,
-                                                   _build_kitchen_counter, _build_nightstand,
-                                                   _build_shelf, _build_shelving,
-                                                   _build_tv_stand, _build_wardrobe)
-from pointnav_env.scenes.furniture.tables_seats_beds import (_build_armchair, _build_bed,
-                                                             _build_chair, _build_coffee_table,
-                                                             _build_desk, _build_seating,
-                                                             _build_sofa, _build_table)
+from pointnav_env.scenes.furniture.decor import (
+                                                      _build_lamp,
+                                                      _build_plant,
+                                                      _build_rug,
+                                                      _foliage_blobs,
+                                                      _spiky_leaves,
+)
+from pointnav_env.scenes.furniture.draws import (
+                                                      _T,
+                                                      _chance,
+                                                      _draw_size,
+                                                      _jitter,
+                                                      _jitter_many,
+                                                      _main_color,
+                                                      _metal,
+                                                      _palette_rgb,
+                                                      _pick,
+                                                      _rgba,
+                                                      _shade,
+                                                      _u,
+)
+from pointnav_env.scenes.furniture.primitives import (
+                                                      _BOX_TRIS,
+                                                      _SPHERE_TRIS,
+                                                      _aabb,
+                                                      _assemble,
+                                                      _box,
+                                                      _cylinder,
+                                                      _ellipsoid,
+                                                      _finish,
+                                                      _frustum,
+                                                      _Part,
+                                                      _tilted,
+)
+from pointnav_env.scenes.furniture.registry import (
+                                                      FURNITURE_BUILDERS,
+                                                      FurnitureBuilder,
+                                                      make_furniture,
+)
+from pointnav_env.scenes.furniture.specs import (
+                                                      _BAR,
+                                                      _BLOCKS_VIEW,
+                                                      _BOOKS,
+                                                      _CASE,
+                                                      _FABRICS,
+                                                      _FOLIAGE,
+                                                      _LINEN,
+                                                      _MAIN_PALETTES,
+                                                      _PLACEMENT,
+                                                      _PROUD,
+                                                      _SCREEN,
+                                                      _SEAM,
+                                                      _SOIL,
+                                                      _WOODS,
+                                                      PALETTES,
+                                                      RGB,
+                                                      SIZE_RANGES,
+                                                      Range,
+                                                      SizeRange,
+)
+from pointnav_env.scenes.furniture.storage import (
+                                                      _books,
+                                                      _build_bookcase,
+                                                      _build_cabinet,
+                                                      _build_dresser,
+                                                      _build_fridge,
+                                                      _build_kitchen_counter,
+                                                      _build_nightstand,
+                                                      _build_shelf,
+                                                      _build_shelving,
+                                                      _build_tv_stand,
+                                                      _build_wardrobe,
+)
+from pointnav_env.scenes.furniture.tables_seats_beds import (
+                                                      _build_armchair,
+                                                      _build_bed,
+                                                      _build_chair,
+                                                      _build_coffee_table,
+                                                      _build_desk,
+                                                      _build_seating,
+                                                      _build_sofa,
+                                                      _build_table,
+)

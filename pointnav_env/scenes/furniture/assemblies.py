@@ -68,10 +68,10 @@ def _drawers(x0: float, x1: float, zs: Sequence[float], cols: int, y: float, pro
     parts = [_hseam(z, x0, x1, y, seam) for z in zs[1:-1]]
     parts += [_vseam(x, zs[0], zs[-1], y, seam) for x in xb[1:-1]]
     bar = min(0.22, 0.4 * (xb[1] - xb[0]))
-    for za, zb in zip(zs[:-1], zs[1:]):
+    for za, zb in zip(zs[:-1], zs[1:], strict=False):
         zc = zb - min(0.06, 0.4 * (zb - za))
         parts += [_handle((xa + xc) / 2, zc, bar, False, y, proud, metal)
-                  for xa, xc in zip(xb[:-1], xb[1:])]
+                  for xa, xc in zip(xb[:-1], xb[1:], strict=False)]
     return parts
 
 

@@ -5,8 +5,16 @@ from __future__ import annotations
 import numpy as np
 
 from pointnav_env.scenes.furniture.assemblies import _doors, _hollow
-from pointnav_env.scenes.furniture.draws import (_chance, _draw_size, _jitter, _main_color, _metal,
-                                                 _pick, _shade, _u)
+from pointnav_env.scenes.furniture.draws import (
+    _chance,
+    _draw_size,
+    _jitter,
+    _main_color,
+    _metal,
+    _pick,
+    _shade,
+    _u,
+)
 from pointnav_env.scenes.furniture.primitives import _aabb, _cylinder, _finish, _frustum
 from pointnav_env.scenes.furniture.specs import PALETTES
 from pointnav_env.scenes.furniture_model import FurnitureModel

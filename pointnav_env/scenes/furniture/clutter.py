@@ -7,8 +7,14 @@ from __future__ import annotations
 import numpy as np
 
 from pointnav_env.scenes.furniture.draws import _jitter, _pick, _u
-from pointnav_env.scenes.furniture.primitives import (_assemble, _box, _cylinder, _ellipsoid,
-                                                      _frustum, _Part)
+from pointnav_env.scenes.furniture.primitives import (
+    _assemble,
+    _box,
+    _cylinder,
+    _ellipsoid,
+    _frustum,
+    _Part,
+)
 from pointnav_env.scenes.furniture_model import FurnitureModel
 
 CLUTTER_KINDS: tuple[str, ...] = ("box", "basket", "bin", "small_plant", "toy", "stool")

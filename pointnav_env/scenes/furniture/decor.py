@@ -5,8 +5,15 @@ from __future__ import annotations
 import numpy as np
 
 from pointnav_env.scenes.furniture.draws import _chance, _jitter, _main_color, _pick, _shade, _u
-from pointnav_env.scenes.furniture.primitives import (_aabb, _cylinder, _ellipsoid, _finish,
-                                                      _frustum, _Part, _tilted)
+from pointnav_env.scenes.furniture.primitives import (
+    _aabb,
+    _cylinder,
+    _ellipsoid,
+    _finish,
+    _frustum,
+    _Part,
+    _tilted,
+)
 from pointnav_env.scenes.furniture.specs import _FABRICS, _FOLIAGE, _SOIL, PALETTES, SIZE_RANGES
 from pointnav_env.scenes.furniture_model import FurnitureModel
 

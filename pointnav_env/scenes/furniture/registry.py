@@ -10,14 +10,25 @@ import numpy as np
 from pointnav_env.scenes.furniture.bathroom import _build_bathtub, _build_sink, _build_toilet
 from pointnav_env.scenes.furniture.decor import _build_lamp, _build_plant, _build_rug
 from pointnav_env.scenes.furniture.draws import _palette_rgb
-from pointnav_env.scenes.furniture.storage import (_build_bookcase, _build_dresser,
-                                                   _build_fridge, _build_kitchen_counter,
-                                                   _build_nightstand, _build_shelf,
-                                                   _build_tv_stand, _build_wardrobe)
-from pointnav_env.scenes.furniture.tables_seats_beds import (_build_armchair, _build_bed,
-                                                             _build_chair, _build_coffee_table,
-                                                             _build_desk, _build_sofa,
-                                                             _build_table)
+from pointnav_env.scenes.furniture.storage import (
+    _build_bookcase,
+    _build_dresser,
+    _build_fridge,
+    _build_kitchen_counter,
+    _build_nightstand,
+    _build_shelf,
+    _build_tv_stand,
+    _build_wardrobe,
+)
+from pointnav_env.scenes.furniture.tables_seats_beds import (
+    _build_armchair,
+    _build_bed,
+    _build_chair,
+    _build_coffee_table,
+    _build_desk,
+    _build_sofa,
+    _build_table,
+)
 from pointnav_env.scenes.furniture_model import FurnitureModel
 
 

@@ -5,10 +5,26 @@ from __future__ import annotations
 
 import numpy as np
 
-from pointnav_env.scenes.furniture.assemblies import (_corners, _doors, _drawers, _handle, _hseam,
-                                                      _legs, _vseam)
-from pointnav_env.scenes.furniture.draws import (_chance, _draw_size, _jitter, _jitter_many,
-                                                 _main_color, _metal, _pick, _shade, _u)
+from pointnav_env.scenes.furniture.assemblies import (
+    _corners,
+    _doors,
+    _drawers,
+    _handle,
+    _hseam,
+    _legs,
+    _vseam,
+)
+from pointnav_env.scenes.furniture.draws import (
+    _chance,
+    _draw_size,
+    _jitter,
+    _jitter_many,
+    _main_color,
+    _metal,
+    _pick,
+    _shade,
+    _u,
+)
 from pointnav_env.scenes.furniture.primitives import _BOX_TRIS, _aabb, _box, _finish, _Part
 from pointnav_env.scenes.furniture.specs import _BOOKS, _PROUD, _SCREEN, PALETTES, SIZE_RANGES
 from pointnav_env.scenes.furniture_model import FurnitureModel
@@ -110,7 +126,7 @@ def _build_shelving(rng: np.random.Generator, category: str,
     parts += [_aabb((-xi, -d / 2, z - pt / 2), (xi, d / 2 - bk, z + pt / 2), c) for z in bounds]
     floors = [plinth] + [z + pt / 2 for z in bounds]
     ceilings = [z - pt / 2 for z in bounds] + [h - pt]
-    for z0, z1 in zip(floors, ceilings):
+    for z0, z1 in zip(floors, ceilings, strict=False):
         parts += _books(rng, -xi, xi, z0, z1 - z0, d / 2 - bk, min(0.26, d - bk - 0.02))
     return _finish(category, parts)
 
@@ -144,7 +160,7 @@ def _build_kitchen_counter(rng: np.random.Generator,
              _hseam(hc - dz, -w / 2, w / 2, yf, seam)]
     parts += [_vseam(x, plinth, hc, yf, seam) for x in xs[1:-1]]
     bar, proud = min(0.3, 0.5 * (xs[1] - xs[0])), 0.8 * ov
-    for xa, xb in zip(xs[:-1], xs[1:]):
+    for xa, xb in zip(xs[:-1], xs[1:], strict=False):
         parts.append(_handle((xa + xb) / 2, hc - dz / 2, bar, False, yf, proud, metal))
         parts.append(_handle((xa + xb) / 2, hc - dz - 0.06, bar, False, yf, proud, metal))
     if _chance(rng, 0.4):

@@ -6,8 +6,16 @@ from __future__ import annotations
 import numpy as np
 
 from pointnav_env.scenes.furniture.assemblies import _apron, _corners, _drawers, _legs
-from pointnav_env.scenes.furniture.draws import (_chance, _draw_size, _jitter, _main_color, _metal,
-                                                 _pick, _shade, _u)
+from pointnav_env.scenes.furniture.draws import (
+    _chance,
+    _draw_size,
+    _jitter,
+    _main_color,
+    _metal,
+    _pick,
+    _shade,
+    _u,
+)
 from pointnav_env.scenes.furniture.primitives import _aabb, _finish
 from pointnav_env.scenes.furniture.specs import _FABRICS, _LINEN, PALETTES, SIZE_RANGES
 from pointnav_env.scenes.furniture_model import FurnitureModel
@@ -123,11 +131,11 @@ def _build_seating(rng: np.random.Generator, category: str, palette: str | None,
     gap, yb = 0.012, d / 2 - bt
     xs = np.linspace(-xi, xi, seats + 1)
     parts += [_aabb((xa + gap / 2, -d / 2, st - ct), (xb - gap / 2, yb - 0.005, st), cush)
-              for xa, xb in zip(xs[:-1], xs[1:])]
+              for xa, xb in zip(xs[:-1], xs[1:], strict=False)]
     if _chance(rng, 0.7):
         t, ztop = _u(rng, 0.1, 0.15), h - _u(rng, 0.04, 0.1)
         parts += [_aabb((xa + gap / 2, yb - t, st), (xb - gap / 2, yb, ztop), cush)
-                  for xa, xb in zip(xs[:-1], xs[1:])]
+                  for xa, xb in zip(xs[:-1], xs[1:], strict=False)]
     return _finish(category, parts)
 
 

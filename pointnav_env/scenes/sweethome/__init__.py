@@ -53,29 +53,81 @@ from __future__ import annotations
 import logging
 import zipfile  # part of the package namespace, as before (the tests open zips through it)
 
-from pointnav_env.scenes.sweethome.cache import (CACHE_ENV_VAR, _build_into_cache, _cache_key,
-                                                 _cache_path, _read_cache, _write_cache,
-                                                 default_cache_dir)
-from pointnav_env.scenes.sweethome.catalog import (DEFAULT_CATALOG_DIR, EXCLUDED_LIBRARIES,
-                                                   SweetHomeCatalog, prebuild_cache)
+from pointnav_env.scenes.sweethome.cache import (
+                                                 CACHE_ENV_VAR,
+                                                 _build_into_cache,
+                                                 _cache_key,
+                                                 _cache_path,
+                                                 _read_cache,
+                                                 _write_cache,
+                                                 default_cache_dir,
+)
+from pointnav_env.scenes.sweethome.catalog import (
+                                                 DEFAULT_CATALOG_DIR,
+                                                 EXCLUDED_LIBRARIES,
+                                                 SweetHomeCatalog,
+                                                 prebuild_cache,
+)
 from pointnav_env.scenes.sweethome.categories import (
-    _CENTER_MISC, _CUPBOARD, _EXCLUDED_SH3D, _EXTRA_ROOMS, _FLOOR_LAMP_NO, _KITCHEN_UNIT,
-    _MIN_CATEGORY_HEIGHT, _NAME_RULES, _NOT_FURNITURE, _OUTDOOR_TAGS, _PLACEMENT, _SH3D_ROOMS,
-    _SMALL_THING_TAGS, _TAG_RULES, BOOKCASE_MIN_HEIGHT, MAX_ELEVATION, MAX_HEIGHT,
-    MIN_FOOTPRINT, MIN_HEIGHT, ROOM_TYPES, _blocks_view, _category_by_name, _misc, _placement,
-    _room_types, _rx, classify)
+                                                 _CENTER_MISC,
+                                                 _CUPBOARD,
+                                                 _EXCLUDED_SH3D,
+                                                 _EXTRA_ROOMS,
+                                                 _FLOOR_LAMP_NO,
+                                                 _KITCHEN_UNIT,
+                                                 _MIN_CATEGORY_HEIGHT,
+                                                 _NAME_RULES,
+                                                 _NOT_FURNITURE,
+                                                 _OUTDOOR_TAGS,
+                                                 _PLACEMENT,
+                                                 _SH3D_ROOMS,
+                                                 _SMALL_THING_TAGS,
+                                                 _TAG_RULES,
+                                                 BOOKCASE_MIN_HEIGHT,
+                                                 MAX_ELEVATION,
+                                                 MAX_HEIGHT,
+                                                 MIN_FOOTPRINT,
+                                                 MIN_HEIGHT,
+                                                 ROOM_TYPES,
+                                                 _blocks_view,
+                                                 _category_by_name,
+                                                 _misc,
+                                                 _placement,
+                                                 _room_types,
+                                                 _rx,
+                                                 classify,
+)
 from pointnav_env.scenes.sweethome.cli import _print_counts, main
 from pointnav_env.scenes.sweethome.entries import CatalogEntry, ModelLoadError, RawEntry
-from pointnav_env.scenes.sweethome.library import (_float, _license_name, _raw_entries,
-                                                   _read_library, _unescape, parse_properties)
-from pointnav_env.scenes.sweethome.obj_reader import (TEXTURE_SAMPLE_SIZE, _part_colors,
-                                                      _read_obj, _sample_texture,
-                                                      _ZipFolderResolver)
-from pointnav_env.scenes.sweethome.processing import (FLAT_SHADING_MAX_FACES, MAX_FACES,
-                                                      PROCESSING_VERSION, _clean, _decimate,
-                                                      _decimator, _decimator_name, _finish,
-                                                      _model, _model_rotation,
-                                                      _proportion_error, _to_model_frame,
-                                                      process_model)
+from pointnav_env.scenes.sweethome.library import (
+                                                 _float,
+                                                 _license_name,
+                                                 _raw_entries,
+                                                 _read_library,
+                                                 _unescape,
+                                                 parse_properties,
+)
+from pointnav_env.scenes.sweethome.obj_reader import (
+                                                 TEXTURE_SAMPLE_SIZE,
+                                                 _part_colors,
+                                                 _read_obj,
+                                                 _sample_texture,
+                                                 _ZipFolderResolver,
+)
+from pointnav_env.scenes.sweethome.processing import (
+                                                 FLAT_SHADING_MAX_FACES,
+                                                 MAX_FACES,
+                                                 PROCESSING_VERSION,
+                                                 _clean,
+                                                 _decimate,
+                                                 _decimator,
+                                                 _decimator_name,
+                                                 _finish,
+                                                 _model,
+                                                 _model_rotation,
+                                                 _proportion_error,
+                                                 _to_model_frame,
+                                                 process_model,
+)
 
 log = logging.getLogger(__name__)

@@ -13,8 +13,11 @@ from pathlib import Path
 import numpy as np
 
 from pointnav_env.scenes.sweethome.entries import CatalogEntry
-from pointnav_env.scenes.sweethome.processing import (PROCESSING_VERSION, _decimator_name,
-                                                      process_model)
+from pointnav_env.scenes.sweethome.processing import (
+    PROCESSING_VERSION,
+    _decimator_name,
+    process_model,
+)
 
 log = logging.getLogger(__package__)  # the package's logger, as before the split
 
@@ -61,7 +64,7 @@ def _read_cache(path: Path, key: str) -> tuple[np.ndarray, np.ndarray, np.ndarra
         if not ok:
             raise ValueError("bad arrays")
         return v, f, c
-    except Exception as e:  # noqa: BLE001 - any unreadable file is rebuilt
+    except Exception as e:
         log.warning("rebuilding corrupt or stale cache file %s (%s)", path, e)
         path.unlink(missing_ok=True)
         return None
@@ -91,5 +94,5 @@ def _build_into_cache(entry: CatalogEntry, cache_dir: Path) -> str | None:
         if _read_cache(path, key) is None:
             _write_cache(path, key, *process_model(entry))
         return None
-    except Exception as e:  # noqa: BLE001 - reported, not raised
+    except Exception as e:
         return f"{type(e).__name__}: {e}"

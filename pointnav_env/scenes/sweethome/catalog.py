@@ -13,8 +13,14 @@ from pathlib import Path
 import numpy as np
 
 from pointnav_env.scenes.furniture_model import FurnitureModel
-from pointnav_env.scenes.sweethome.cache import (_build_into_cache, _cache_key, _cache_path,
-                                                 _read_cache, _write_cache, default_cache_dir)
+from pointnav_env.scenes.sweethome.cache import (
+    _build_into_cache,
+    _cache_key,
+    _cache_path,
+    _read_cache,
+    _write_cache,
+    default_cache_dir,
+)
 from pointnav_env.scenes.sweethome.entries import CatalogEntry, ModelLoadError
 from pointnav_env.scenes.sweethome.library import _read_library
 from pointnav_env.scenes.sweethome.processing import _model, process_model
@@ -136,7 +142,7 @@ class SweetHomeCatalog:
             if arrays is None:
                 arrays = process_model(entry, self._zip(entry.zip_path))
                 self._store(path, key, arrays)
-        except Exception as e:  # noqa: BLE001 - recorded and re-raised as one type
+        except Exception as e:
             reason = f"{type(e).__name__}: {e}"
             self._record_failure(entry, reason)
             raise ModelLoadError(f"Sweet Home 3D model {entry.id!r} failed to load: "

@@ -10,9 +10,11 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from pointnav_env.scenes.sweethome.catalog import (EXCLUDED_LIBRARIES, SweetHomeCatalog,
-                                                   prebuild_cache)
-
+from pointnav_env.scenes.sweethome.catalog import (
+    EXCLUDED_LIBRARIES,
+    SweetHomeCatalog,
+    prebuild_cache,
+)
 
 # --- command line -----------------------------------------------------------------------
 
@@ -39,7 +41,7 @@ def _print_counts(catalog: SweetHomeCatalog, show_excluded: bool) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from pointnav_env.scenes import sweethome as package  # noqa: PLC0415 - its docstring
+    from pointnav_env.scenes import sweethome as package  # lazy import: its docstring
 
     ap = argparse.ArgumentParser(prog="python -m pointnav_env.scenes.sweethome",
                                  description=package.__doc__.splitlines()[0])

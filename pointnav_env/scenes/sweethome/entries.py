@@ -9,7 +9,6 @@ from pathlib import Path
 from pointnav_env.scenes.furniture_model import Placement
 from pointnav_env.scenes.scene import LicenseRecord
 
-
 # --- catalog entries ------------------------------------------------------------------
 
 @dataclass(frozen=True)

@@ -8,10 +8,8 @@ import re
 import zipfile
 from pathlib import Path
 
-from pointnav_env.scenes.sweethome.categories import (_blocks_view, _placement, _room_types,
-                                                      classify)
+from pointnav_env.scenes.sweethome.categories import _blocks_view, _placement, _room_types, classify
 from pointnav_env.scenes.sweethome.entries import CatalogEntry, RawEntry
-
 
 # --- the properties format and the licence -------------------------------------------
 

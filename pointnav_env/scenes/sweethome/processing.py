@@ -82,7 +82,7 @@ def _decimator_name() -> str:
     try:
         from importlib.metadata import version
         return f"fast_simplification-{version('fast_simplification')}"
-    except Exception:  # noqa: BLE001 - an installed module without metadata
+    except Exception:
         return "fast_simplification"
 
 

@@ -104,7 +104,7 @@ def read_catalog(jar: str | Path) -> list[PhotoTexture]:
     Raises:
         TextureCatalogError: the file is missing, not a zip, or has no texture catalog.
     """
-    from PIL import Image  # noqa: PLC0415
+    from PIL import Image
 
     jar = Path(jar)
     try:

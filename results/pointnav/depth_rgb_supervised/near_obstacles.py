@@ -33,7 +33,7 @@ for i in idx:
     for name, d in (("true depth", true), ("predicted", pred), ("predicted, true border", mixed)):
         shares[name].append((visible_local_map(d)[near, cols] == 1).mean())
     ok = true > 0.1
-    for name, rows in zip(ratios, (slice(0, 43), slice(43, 86), slice(86, 128))):
+    for name, rows in zip(ratios, (slice(0, 43), slice(43, 86), slice(86, 128)), strict=False):
         m = ok[rows]
         if m.any():
             ratios[name].append(np.median(pred[rows][m] / true[rows][m]))
