@@ -42,7 +42,8 @@ def obstacle_distance(obstacles: np.ndarray) -> np.ndarray:
 
 
 def clearance_costmap(obstacles: np.ndarray, visited: np.ndarray | None = None,
-                      collisions: np.ndarray | None = None, goal_cell: tuple[int, int] | None = None,
+                      collisions: np.ndarray | None = None,
+                      goal_cell: tuple[int, int] | None = None,
                       goal_free_radius_cells: int = 2, block_cells: float = 1.5,
                       radius_cells: float = 4.5, weight: float = 4.0,
                       unknown: np.ndarray | None = None, unknown_extra: float = 0.0) -> np.ndarray:

@@ -193,7 +193,8 @@ class Navigator:
             return
         moved = float(np.hypot(*(sensed[:2] - st.sensed_pose[:2])))
         st.collision_width = (1 if moved >= cfg.collision_moved_cell else
-                              min(cfg.collision_width_max, st.collision_width + cfg.collision_width_step))
+                              min(cfg.collision_width_max,
+                                  st.collision_width + cfg.collision_width_step))
         if moved > 0.01:  # the way back: every forward move's start, partial ones included
             st.move_starts.append(st.pose[:2].copy())
             del st.move_starts[:-cfg.backtrack_keep]

@@ -92,7 +92,8 @@ def navigator_config(overrides: dict[str, Any] | None = None) -> NavigatorConfig
     for name, sub in nested.items():
         if name not in fields or not dataclasses.is_dataclass(getattr(base, name)):
             raise ValueError(f"unknown navigator setting {name!r}.*; nested settings: "
-                             + ", ".join(f for f in fields if dataclasses.is_dataclass(getattr(base, f))))
+                             + ", ".join(f for f in fields
+                                         if dataclasses.is_dataclass(getattr(base, f))))
         top[name] = _replace_typed(getattr(base, name), sub)
     return _replace_typed(base, top)
 

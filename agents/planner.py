@@ -59,7 +59,8 @@ def _segment_clear(trav: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
     except the cells next to ``a`` (the agent may stand inside a dilated margin)."""
     n = int(np.ceil(4 * np.abs(np.asarray(b) - np.asarray(a)).max())) + 1
     t = np.linspace(0.0, 1.0, n)[:, None]
-    rc = np.rint(np.asarray(a, float) + t * (np.asarray(b, float) - np.asarray(a, float))).astype(int)
+    rc = np.rint(np.asarray(a, float)
+                 + t * (np.asarray(b, float) - np.asarray(a, float))).astype(int)
     rc = rc[np.abs(rc - np.asarray(a)).max(axis=1) > 1]
     inside = ((rc >= 0) & (rc < np.array(trav.shape))).all(axis=1)
     return bool(inside.all() and trav[rc[:, 0], rc[:, 1]].all())
@@ -205,7 +206,8 @@ class Planner:
         trav = self.traversable(state, window, None)
         # the agent's own cell may sit inside a fresh patch's dilation: only cells ahead count
         ahead = near[np.abs(near - here).max(axis=1) >= 1]
-        return bool((~trav[ahead[:, 0] - lo[0], ahead[:, 1] - lo[1]]).any()) if len(ahead) else False
+        return (bool((~trav[ahead[:, 0] - lo[0], ahead[:, 1] - lo[1]]).any()) if len(ahead)
+                else False)
 
     def recovery_goal(self, state: Any, xy: np.ndarray, goal_xy: np.ndarray,
                       rng: np.random.Generator, away_from: float | None = None

@@ -1,1 +1,2 @@
-"""experiments: see docs/design.md. Layering: experiments -> agents -> indolayout -> pointnav_env."""
+"""experiments: see docs/design.md. Layering: experiments -> agents -> indolayout ->
+pointnav_env."""

@@ -55,8 +55,8 @@ def _single(cfg: EnvBenchConfig, size: int, sensors: tuple[str, ...]) -> dict:
     sim.renderer.render = timed
     step_times = []
     t0 = time.perf_counter()
-    for a in tqdm(_actions(np.random.default_rng(cfg.seed), cfg.steps), desc=f"{size}px {sensors[-1]}",
-                  leave=False):
+    for a in tqdm(_actions(np.random.default_rng(cfg.seed), cfg.steps),
+                  desc=f"{size}px {sensors[-1]}", leave=False):
         t = time.perf_counter()
         _, _, term, trunc, _ = env.step(int(a))
         step_times.append(time.perf_counter() - t)

@@ -71,7 +71,8 @@ class PoseBenchConfig:
             source, _, keys = rest.partition(":")
             if not name or source not in ESTIMATORS or source in ("odometry", "learned"):
                 raise ValueError(f"variant {spec!r}: write NAME=ESTIMATOR:KEY=VALUE,... with "
-                                 f"a depth estimator ({', '.join(e for e in ESTIMATORS if e.startswith('depth'))})")
+                                 "a depth estimator "
+                                 f"({', '.join(e for e in ESTIMATORS if e.startswith('depth'))})")
             pairs = dict(kv.split("=", 1) for kv in keys.split(",") if kv)
             base = dict(submap_keyframes=self.submap_keyframes) if self.submap_keyframes else {}
             cfg = navigator_config({f"depth_odometry.{k}": v
@@ -118,7 +119,8 @@ def run_trajectory(env, seed: int, cfg: PoseBenchConfig) -> dict[str, Any]:
             t0 = time.perf_counter()
             poses[name].append(np.array(estimator.update(obs, local), np.float64))
             seconds[name] += time.perf_counter() - t0
-        obs, _, terminated, truncated, _ = env.step(wandering_action(follower, rng, cfg.random_prob))
+        obs, _, terminated, truncated, _ = env.step(
+            wandering_action(follower, rng, cfg.random_prob))
         if terminated or truncated:
             break
     return {"poses": {k: np.array(v) for k, v in poses.items()}, "seconds": seconds,

@@ -43,8 +43,8 @@ class BenchConfig:
 
 def _ms(ts: list[float]) -> dict[str, float]:
     a = np.asarray(ts) * 1000
-    return {"median_ms": round(float(np.median(a)), 3), "p90_ms": round(float(np.percentile(a, 90)), 3),
-            "n": len(a)}
+    return {"median_ms": round(float(np.median(a)), 3),
+            "p90_ms": round(float(np.percentile(a, 90)), 3), "n": len(a)}
 
 
 def bench_houses(cfg: BenchConfig) -> dict:
@@ -164,7 +164,8 @@ def _dijkstra_field(nav: NavMap, goal) -> np.ndarray:
         dst.append(ib[ok])
         w.append(np.full(ok.sum(), np.hypot(dr, dc) * nav.grid.resolution))
     s, d, ww = np.concatenate(src), np.concatenate(dst), np.concatenate(w)
-    graph = coo_matrix((np.r_[ww, ww], (np.r_[s, d], np.r_[d, s])), shape=(rows * cols,) * 2).tocsr()
+    graph = coo_matrix((np.r_[ww, ww], (np.r_[s, d], np.r_[d, s])),
+                       shape=(rows * cols,) * 2).tocsr()
     g = nav.grid.world_to_cell(np.asarray(goal))
     return dijkstra(graph, indices=int(idx[g[0], g[1]])).reshape(rows, cols)
 

@@ -57,7 +57,8 @@ def main(argv: list[str] | None = None) -> int:
           f"(NLL {fit.nll_before:.4f} -> {fit.nll_after:.4f})")
     for s, r in report.items():
         print(f"  {s:16s} ECE mean {r['ece_before']['ece_mean']:.4f} -> "
-              f"{r['ece_after']['ece_mean']:.4f}   NLL {r['nll_before']:.4f} -> {r['nll_after']:.4f}")
+              f"{r['ece_after']['ece_mean']:.4f}   NLL {r['nll_before']:.4f} -> "
+              f"{r['nll_after']:.4f}")
     record = {"weights": a.weights, "model": name, "fit_split": a.fit_split,
               "fit": dataclasses.asdict(fit), "splits": report,
               "provenance": provenance(vars(a))}

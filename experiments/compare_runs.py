@@ -66,8 +66,8 @@ def compare(folders: list[Path], agent: str | None = None) -> list[dict[str, Any
 
 
 def to_markdown(rows: list[dict[str, Any]]) -> str:
-    head = ("| run | episodes | success | easy | medium | hard | SPL | pose error at end (median m) "
-            "| won / lost vs first | McNemar p |\n" + "| --- " * 10 + "|\n")
+    head = ("| run | episodes | success | easy | medium | hard | SPL | pose error at end "
+            "(median m) | won / lost vs first | McNemar p |\n" + "| --- " * 10 + "|\n")
     body = ""
     for r in rows:
         wl = f"{r['wins']} / {r['losses']}" if "wins" in r else "-"

@@ -39,8 +39,8 @@ MODELS = ("ans", "occant", "indolayout", "occant_rgbd", "depth_rgb")  # the tabl
 LABELS = {name: spec.label for name, spec in MODEL_SPECS.items()}
 VAL_SPLITS = ("main/val", "small/val", "large/val", "shifted/val", "nav/val")
 ABLATION = (("base", "ablation_base"), ("+ boundary loss", "ablation_boundary"),
-            ("+ discriminator", "ablation_discriminator"), ("+ self-attention", "ablation_attention"),
-            ("all", "indolayout"))
+            ("+ discriminator", "ablation_discriminator"),
+            ("+ self-attention", "ablation_attention"), ("all", "indolayout"))
 METRIC_COLS = ("iou_occupied", "iou_free", "iou_mean", "f1_mean", "ap_mean", "ssim",
                "boundary_iou_mean", "near_wall_recall")
 METRIC_HEADERS = ("IoU occ", "IoU free", "mIoU", "F1 mean", "AP mean", "SSIM", "Boundary IoU",
@@ -192,7 +192,8 @@ def timing(a: argparse.Namespace) -> list[dict[str, Any]]:
                 ["model", "params (M)", "input px", "mode", "median ms", "FPS"],
                 notes="; ".join(notes) + ". Rounds interleave the models so machine noise hits "
                       "them alike. Output 3 x 128 x 128 (or 2 x 128 x 128). Thesis (GTX 1080 Ti, "
-                      "512 px): IndoLayout 14.35 M params, 61.02 FPS; OccAnt RGB 19.86 M, 33.1 FPS.")
+                      "512 px): IndoLayout 14.35 M params, 61.02 FPS; OccAnt RGB 19.86 M, "
+                      "33.1 FPS.")
     return rows
 
 

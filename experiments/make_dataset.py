@@ -44,7 +44,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--bench-json", default=None,
-                   help="also write the samples/s of this run here (e.g. results/bench_dataset.json)")
+                   help="also write the samples/s of this run here "
+                        "(e.g. results/bench_dataset.json)")
     a = p.parse_args(argv)
     cfg = get_preset(a.preset)
     keys = a.splits.split(",") if a.splits else list(cfg.houses_per_split)

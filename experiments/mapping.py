@@ -155,8 +155,8 @@ def main(argv: list[str] | None = None) -> int:
     write_table(a.out, "mapping", rows, cols, {**vars(a), "mappers": mappers},
                 f"Global maps registered along {a.split} trajectories vs the ground truth, in %",
                 percent=cols[3:], notes="Ground-truth poses; moving-average aggregation above "
-                f"P(explored) > {a.threshold} (and P(occupied) > {a.threshold} for an obstacle, the "
-                "agent's rule); the reference registers the true amodal labels "
+                f"P(explored) > {a.threshold} (and P(occupied) > {a.threshold} for an obstacle, "
+                "the agent's rule); the reference registers the true amodal labels "
                 "along the same trajectory. PNGs: prediction | truth | agreement.")
     print((Path(a.out) / "mapping.md").read_text())
     return 0

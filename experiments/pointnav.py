@@ -412,7 +412,8 @@ def main(argv: list[str] | None = None) -> int:
     paired = paired_comparisons(all_records, [a for a in agents if a != FOLLOWER], cfg.seed)
     for r in paired:
         r["pair"] = f"{label(r['a'])} vs {label(r['b'])}"
-        r["spl_diff_ci"] = f"{r['spl_diff']:+.3f} [{r['spl_diff_lo']:+.3f}, {r['spl_diff_hi']:+.3f}]"
+        r["spl_diff_ci"] = (f"{r['spl_diff']:+.3f} "
+                            f"[{r['spl_diff_lo']:+.3f}, {r['spl_diff_hi']:+.3f}]")
     paired_md = ""
     if paired:
         paired_md = ("\n\n## Paired comparisons (same episodes)\n\n" + markdown_table(
@@ -433,8 +434,9 @@ def main(argv: list[str] | None = None) -> int:
                 ["difficulty", "agent", "success [95 % CI]", "SPL [95 % CI]", "SoftSPL",
                  "time (steps)", "collisions", "mapper ms/step", "plans the map changed",
                  "episodes", "errors"],
-                notes=_episodes_note(cfg, episodes, all_records) + f", seed {cfg.seed}; max {cfg.max_steps} steps; noise "
-                      f"multipliers: actuation {cfg.noise:g}, odometry {cfg.odometry_noise:g}; local "
+                notes=_episodes_note(cfg, episodes, all_records) + f", seed {cfg.seed}; max "
+                      f"{cfg.max_steps} steps; noise multipliers: actuation {cfg.noise:g}, "
+                      f"odometry {cfg.odometry_noise:g}; local "
                       f"goals {cfg.local_goal_distance:g} m ahead on the plan; pose estimator "
                       f"{cfg.pose_estimator}; sliding "
                       f"{'on' if cfg.sliding else 'off'}"

@@ -117,8 +117,9 @@ def main(argv: list[str] | None = None) -> int:
             rows.append(row)
             print(f"{agent} {kind}: episode {row['episode_id']} ({row['difficulty']}, "
                   f"{row['geodesic_distance']:.1f} m), {row['steps']} steps, "
-                  f"{'reproduced' if row['reproduced'] else 'NOT reproduced: ' + str(row['replayed'])}"
-                  f" -> {row['gif']}")
+                  + ("reproduced" if row["reproduced"]
+                     else "NOT reproduced: " + str(row["replayed"]))
+                  + f" -> {row['gif']}")
     old = results / "picked" / "picks.json"
     if old.is_file():  # keep the picks of the agents not replayed now (--agent)
         kept = [r for r in json.loads(old.read_text()).get("picks", []) if r["agent"] not in agents]

@@ -81,7 +81,8 @@ def episode_seed(seed: int, episode: PointNavEpisode) -> int:
     recovery goals): a hash of the run seed and the episode's scene, start and goal, so that
     a record is the same whichever worker plays it, in whichever order, and whichever
     episode file (ids differ between files) holds the episode."""
-    key = json.dumps([int(seed), episode.scene_id, [round(float(v), 4) for v in episode.start_position],
+    key = json.dumps([int(seed), episode.scene_id,
+                      [round(float(v), 4) for v in episode.start_position],
                       [round(float(v), 4) for v in episode.goal_position]])
     return int.from_bytes(hashlib.sha256(key.encode()).digest()[:8], "little") >> 1
 
@@ -315,5 +316,6 @@ def run_tasks(tasks: list[tuple[str, dict[str, Any], bool]], spec: RunSpec, work
     # processes on few cores oversubscribe the machine, so each gets its share of the cores,
     # as for torch (unless LP_NUM_THREADS is set already)
     raster = None if "LP_NUM_THREADS" in os.environ else threads
-    with ctx.Pool(max(workers, 1), initializer=_init_worker, initargs=(spec, threads, raster)) as pool:
+    with ctx.Pool(max(workers, 1), initializer=_init_worker,
+                  initargs=(spec, threads, raster)) as pool:
         yield from pool.imap_unordered(play, tasks)

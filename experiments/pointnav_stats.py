@@ -65,7 +65,8 @@ def paired_bootstrap(x_a: Sequence[float], x_b: Sequence[float], level: float = 
     bootstrap p-value."""
     d = np.asarray(x_a, float) - np.asarray(x_b, float)
     if len(d) == 0:
-        return {"diff": float("nan"), "lo": float("nan"), "hi": float("nan"), "p_value": float("nan")}
+        return {"diff": float("nan"), "lo": float("nan"), "hi": float("nan"),
+                "p_value": float("nan")}
     rng = np.random.default_rng(seed)
     means = d[rng.integers(0, len(d), (n_boot, len(d)))].mean(axis=1)
     a = (1.0 - level) / 2.0

@@ -46,8 +46,8 @@ from pointnav_env.episodes import PointNavEpisode, load_episodes
 from pointnav_env.provenance import write_json
 from pointnav_env.sensors import episode_start, pose_in_start_frame
 
-COLUMNS = ["step", "action", "hit", "x", "y", "yaw_deg", "est_x", "est_y", "est_yaw_deg", "collided",
-           "distance_to_goal", "local_goal_x", "local_goal_y", "plan_length_m", "mode",
+COLUMNS = ["step", "action", "hit", "x", "y", "yaw_deg", "est_x", "est_y", "est_yaw_deg",
+           "collided", "distance_to_goal", "local_goal_x", "local_goal_y", "plan_length_m", "mode",
            "collision_width", "mapper_obstacle_cells", "collision_cells"]
 
 

@@ -113,7 +113,8 @@ def main(argv: list[str] | None = None) -> int:
         WEIGHTS.mkdir(parents=True, exist_ok=True)
         shutil.copy(out / "last.zip", WEIGHTS / "e2e_ppo.zip")
         write_json(WEIGHTS / "e2e_ppo.json", {
-            **summary, "command": "python -m experiments.train_e2e " + " ".join(argv or sys.argv[1:])})
+            **summary,
+            "command": "python -m experiments.train_e2e " + " ".join(argv or sys.argv[1:])})
     return 0
 
 

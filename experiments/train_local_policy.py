@@ -145,7 +145,8 @@ def main(argv: list[str] | None = None) -> int:
         shutil.copy(Path(cfg.out) / "last.zip", WEIGHTS / "local_policy.zip")
         write_json(WEIGHTS / "local_policy.json", {
             **summary,
-            "command": "python -m experiments.train_local_policy " + " ".join(argv or sys.argv[1:])})
+            "command": "python -m experiments.train_local_policy "
+                       + " ".join(argv or sys.argv[1:])})
         print(f"shipped {WEIGHTS / 'local_policy.zip'}")
     return 0
 

@@ -82,7 +82,8 @@ def record_walk(env, seed: int, cfg: PoseTrainConfig) -> dict[str, np.ndarray]:
         a = u.sim.agent
         poses.append(pose_in_start_frame(a.x, a.y, a.yaw, episode_start(u.episode)))
         scans.append(planar_scan(obs["depth"]).astype(np.float16))
-        obs, _, terminated, truncated, _ = env.step(wandering_action(follower, rng, cfg.random_prob))
+        obs, _, terminated, truncated, _ = env.step(
+            wandering_action(follower, rng, cfg.random_prob))
         if terminated or truncated:
             break
     offsets = np.cumsum([0] + [len(s) for s in scans])
@@ -235,7 +236,8 @@ def train(cfg: PoseTrainConfig, data: dict[str, np.ndarray], held: dict[str, np.
     model = PoseNet()
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     steps_per_epoch = math.ceil(len(data["x"]) / cfg.batch_size)
-    sched = torch.optim.lr_scheduler.OneCycleLR(opt, cfg.lr, total_steps=cfg.epochs * steps_per_epoch,
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, cfg.lr,
+                                                total_steps=cfg.epochs * steps_per_epoch,
                                                 pct_start=0.1)
     history: list[dict[str, Any]] = []
     start, seconds = 0, 0.0

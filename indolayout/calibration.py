@@ -42,7 +42,8 @@ class Calibration:
         summing to 1), ``labels`` (N, H, W) true class indices, ``mask`` (N, H, W) bool of
         the cells to count (default all)."""
         probs, labels = np.asarray(probs, np.float64), np.asarray(labels)
-        if probs.ndim != 4 or probs.shape[1] != 3 or probs.shape[0:1] + probs.shape[2:] != labels.shape:
+        if (probs.ndim != 4 or probs.shape[1] != 3
+                or probs.shape[0:1] + probs.shape[2:] != labels.shape):
             raise ValueError(f"probs must be (N, 3, H, W) and labels (N, H, W); got "
                              f"{probs.shape} and {labels.shape}")
         keep = np.ones(labels.shape, bool) if mask is None else np.asarray(mask, bool)

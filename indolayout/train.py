@@ -233,7 +233,8 @@ class Trainer:
                        **{k: v for k, v in m.items() if k != "samples"},
                        "seconds": round(self.state.seconds, 1)})
             if score > self.state.best:
-                self.state.best, self.state.best_step, self.state.bad_evals = score, self.state.step, 0
+                self.state.best, self.state.best_step, self.state.bad_evals = (
+                    score, self.state.step, 0)
                 self.save("best.pt", with_optim=False)
             else:
                 self.state.bad_evals += 1
@@ -340,7 +341,8 @@ def _tensorboard(folder: Path):
     try:
         from torch.utils.tensorboard import SummaryWriter  # lazy import: optional
     except ImportError:
-        print("tensorboard is not installed; logging to the CSV files only (pip install tensorboard)")
+        print("tensorboard is not installed; logging to the CSV files only "
+              "(pip install tensorboard)")
         return None
     return SummaryWriter(str(folder))
 

@@ -175,7 +175,8 @@ class IndoPointNavEnv(gym.Env):
         if "episode" in options:
             episode = options["episode"]
         else:
-            episode = self._source.next(self.np_random, lambda sid: self._sim.load_scene(sid).navmap)
+            episode = self._source.next(self.np_random,
+                                        lambda sid: self._sim.load_scene(sid).navmap)
         self._start(episode)
         return self._observe(), self._info(MoveResult(0.0, False))
 
@@ -212,7 +213,8 @@ class IndoPointNavEnv(gym.Env):
         for m in self._measures:
             m.update(self._sim, self.episode, action, move)
         success = self._measure("success")
-        reward = before - self._measure("distance_to_goal") - STEP_PENALTY + SUCCESS_REWARD * success
+        reward = (before - self._measure("distance_to_goal") - STEP_PENALTY
+                  + SUCCESS_REWARD * success)
         self._done = action == STOP
         self._trajectory.append((self._sim.agent.x, self._sim.agent.y))
         return self._observe(), float(reward), self._done, False, self._info(move)

@@ -32,7 +32,8 @@ def _px(navmap: NavMap, xy: np.ndarray, scale: float) -> np.ndarray:
     return np.round((p + 0.5) * scale - 0.5).astype(np.int32)
 
 
-def compose_frame(rgb: np.ndarray, navmap: NavMap, base: np.ndarray, agent: tuple[float, float, float],
+def compose_frame(rgb: np.ndarray, navmap: NavMap, base: np.ndarray,
+                  agent: tuple[float, float, float],
                   goal_xy, path: np.ndarray | None, trajectory: list, height: int = 256
                   ) -> np.ndarray:
     """RGB view (resized to ``height``) | top-down map of the same height, uint8."""

@@ -146,7 +146,8 @@ class NavMap:
             dx = centres_x[None, :] - goal[0]
             dy = centres_y[:, None] - goal[1]
             r0 = 0.75 * res
-            phi = np.ma.MaskedArray(np.hypot(dx, dy) - r0, mask=~(self.islands == self.islands[key]))
+            phi = np.ma.MaskedArray(np.hypot(dx, dy) - r0,
+                                    mask=~(self.islands == self.islands[key]))
             d = skfmm.distance(phi, dx=res, order=2)
             field = np.where(np.ma.getmaskarray(d), np.inf, np.ma.getdata(d) + r0)
             near = np.hypot(dx, dy) <= 1.5 * res

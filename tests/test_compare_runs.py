@@ -13,7 +13,8 @@ def _run(folder, successes, pose=0.1):
     folder.mkdir()
     with (folder / "episodes_oracle.jsonl").open("w") as f:
         for i, s in enumerate(successes):
-            f.write(json.dumps({"agent": "oracle", "scene_id": f"house/{i % 3}", "episode_id": str(i),
+            f.write(json.dumps({"agent": "oracle", "scene_id": f"house/{i % 3}",
+                                "episode_id": str(i),
                                 "difficulty": ("easy", "medium", "hard")[i % 3], "success": s,
                                 "spl": 0.5 * s, "agent_pose_error": pose * (i + 1),
                                 "error": None}) + "\n")

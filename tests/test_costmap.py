@@ -16,7 +16,8 @@ def test_distance_and_costs_by_hand() -> None:
     obs = np.zeros((11, 11), bool)
     obs[5, 5] = True
     d = obstacle_distance(obs)
-    assert d[5, 5] == 0 and d[5, 6] == pytest.approx(1.0) and d[6, 6] == pytest.approx(math.sqrt(2), abs=1e-3)
+    assert (d[5, 5] == 0 and d[5, 6] == pytest.approx(1.0)
+            and d[6, 6] == pytest.approx(math.sqrt(2), abs=1e-3))
     assert d[5, 8] == pytest.approx(3.0)
     cost = clearance_costmap(obs, block_cells=1.5, radius_cells=4.5, weight=4.0)
     assert np.isinf(cost[5, 5]) and np.isinf(cost[5, 6]) and np.isinf(cost[6, 6])

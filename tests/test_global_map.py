@@ -105,7 +105,8 @@ def test_one_cell_legs_survive_registration() -> None:
     leg makes its global cell a planning obstacle, and nothing else is one."""
     rng = np.random.default_rng(0)
     for _ in range(20):
-        pose = (float(rng.uniform(-2, 2)), float(rng.uniform(-2, 2)), float(rng.uniform(-np.pi, np.pi)))
+        pose = (float(rng.uniform(-2, 2)), float(rng.uniform(-2, 2)),
+                float(rng.uniform(-np.pi, np.pi)))
         loc = np.zeros((2, 128, 128), np.float32)
         loc[1] = 1.0
         legs = np.stack([rng.integers(10, 118, 12), rng.integers(10, 118, 12)], -1)

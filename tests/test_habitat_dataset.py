@@ -135,7 +135,8 @@ def test_storeys_are_found_and_slab_tops_are_not_storeys():
     assert storeys[0] == 0.0 and len(storeys) == 2
     assert storeys[1] == pytest.approx(2.9, abs=0.01)  # not the ceiling slab's top at 2.6
     assert storey_index(storeys, 0.05) == 0 and storey_index(storeys, 2.95) == 1
-    assert ceiling_of(storeys, 0) == pytest.approx(2.85, abs=0.01) and ceiling_of(storeys, 1) is None
+    assert (ceiling_of(storeys, 0) == pytest.approx(2.85, abs=0.01)
+            and ceiling_of(storeys, 1) is None)
     with pytest.raises(StoreyError, match="no floor found at the start height z = 1.50"):
         storey_index(storeys, 1.5)
 

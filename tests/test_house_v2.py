@@ -100,8 +100,10 @@ def test_every_v2_room_is_on_the_main_island(v2_houses):
     for seed, s in v2_houses.items():
         nav = NavMap.from_mesh(s.combined_mesh(), floor_z=0.0)
         for r in s.rooms:
-            xs, ys = np.meshgrid(np.arange(r.x0 + 0.05, r.x1, 0.1), np.arange(r.y0 + 0.05, r.y1, 0.1))
-            assert any(nav.island_of((x, y)) == 1 for x, y in zip(xs.ravel(), ys.ravel(), strict=False)), \
+            xs, ys = np.meshgrid(np.arange(r.x0 + 0.05, r.x1, 0.1),
+                                 np.arange(r.y0 + 0.05, r.y1, 0.1))
+            assert any(nav.island_of((x, y)) == 1
+                       for x, y in zip(xs.ravel(), ys.ravel(), strict=False)), \
                 f"house_v2/{seed}: {r.name} is cut off"
 
 

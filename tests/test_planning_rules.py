@@ -164,4 +164,5 @@ def test_unknown_space_costs_more_than_mapped_free_space() -> None:
     ys = GRID.cell_to_world(mapped)[:, 1]
     assert ys.max() > 0.4                                  # round the hole, through mapped cells
     free = Planner(GRID, PlanConfig(unknown_extra_cost=0.0)).plan(st, here, goal)
-    assert np.abs(GRID.cell_to_world(free)[:, 1]).max() < 0.06 and length_m(free) == pytest.approx(2.0, abs=0.06)
+    assert (np.abs(GRID.cell_to_world(free)[:, 1]).max() < 0.06
+            and length_m(free) == pytest.approx(2.0, abs=0.06))

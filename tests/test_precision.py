@@ -30,8 +30,10 @@ SKYLAKE = """processor\t: 0
 model name\t: Intel(R) Xeon(R) Gold 6148 CPU @ 2.40GHz
 flags\t\t: fpu vme sse sse2 avx avx2 avx512f avx512dq avx512cd avx512bw avx512vl avx512_vnni
 """
-ZEN2 = "processor\t: 0\nmodel name\t: AMD EPYC 7742 64-Core Processor\nflags\t\t: fpu sse2 avx avx2 fma\n"
-ARM = "processor\t: 0\nBogoMIPS\t: 50.00\nFeatures\t: fp asimd evtstrm aes pmull sha1 sha2 crc32 bf16 i8mm\n"
+ZEN2 = ("processor\t: 0\nmodel name\t: AMD EPYC 7742 64-Core Processor\n"
+        "flags\t\t: fpu sse2 avx avx2 fma\n")
+ARM = ("processor\t: 0\nBogoMIPS\t: 50.00\n"
+       "Features\t: fp asimd evtstrm aes pmull sha1 sha2 crc32 bf16 i8mm\n")
 
 
 def test_flags_are_parsed_from_the_first_processor():

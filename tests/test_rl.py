@@ -121,8 +121,8 @@ def test_end_to_end_ppo_trains_saves_and_evaluates(tmp_path):
     assert (out / "last.zip").exists() and (out / "summary.json").exists()
     res = tmp_path / "pn"
     assert pointnav.main(["--agent", "ppo", "--checkpoint", f"ppo={out / 'last.zip'}",
-                          "--episodes-per-difficulty", "1", "--num-scenes", "2", "--max-steps", "20",
-                          "--no-follower", "--out", str(res)]) == 0
+                          "--episodes-per-difficulty", "1", "--num-scenes", "2",
+                          "--max-steps", "20", "--no-follower", "--out", str(res)]) == 0
     import json
     recs = [json.loads(x) for x in (res / "episodes_ppo.jsonl").read_text().splitlines()]
     assert len(recs) == 3 and all(r["error"] is None and r["steps"] <= 20 for r in recs)
@@ -131,8 +131,9 @@ def test_end_to_end_ppo_trains_saves_and_evaluates(tmp_path):
     obs = {"rgb": np.zeros((128, 128, 3), np.uint8),
            "pointgoal_with_gps_compass": np.array([3.0, 0.4], np.float32)}
     greedy = EndToEndAgent(out / "last.zip", deterministic=True)
-    probs = greedy.action_probabilities({"rgb": np.zeros((64, 64, 3), np.uint8),
-                                         "pointgoal_with_gps_compass": obs["pointgoal_with_gps_compass"]})
+    probs = greedy.action_probabilities(
+        {"rgb": np.zeros((64, 64, 3), np.uint8),
+         "pointgoal_with_gps_compass": obs["pointgoal_with_gps_compass"]})
     assert probs.shape == (3,) and probs.sum() == pytest.approx(1.0, abs=1e-5)
     assert greedy.act(obs) == 1 + int(np.argmax(probs))  # forward/left/right -> PointNav 1/2/3
     a, b = EndToEndAgent(out / "last.zip", seed=7), EndToEndAgent(out / "last.zip", seed=7)

@@ -232,12 +232,14 @@ def test_fine_tune_starts_from_the_checkpoint_weights(runs, toy_layout_root, tmp
     start, _ = load_checkpoint(src)
     trainer = Trainer(_cfg(toy_layout_root, model="ans", init_from=str(src), max_steps=1),
                       tmp_path / "ft", progress=False)
-    for (k, x), y in zip(start.state_dict().items(), trainer.model.state_dict().values(), strict=False):
+    for (k, x), y in zip(start.state_dict().items(), trainer.model.state_dict().values(),
+                         strict=False):
         assert torch.equal(x.float(), y.float()), k
     fresh = Trainer(_cfg(toy_layout_root, model="ans", max_steps=1), tmp_path / "fresh",
                     progress=False)
     assert any(not torch.equal(x, y) for x, y in zip(start.state_dict().values(),
-                                                      fresh.model.state_dict().values(), strict=False))
+                                                      fresh.model.state_dict().values(),
+                                                      strict=False))
     with pytest.raises(ValueError, match="holds a 'ans' model"):
         Trainer(_cfg(toy_layout_root, model="occant", init_from=str(src)), tmp_path / "x",
                 progress=False)

@@ -49,6 +49,6 @@ def config_from_saved(name: str, saved: dict[str, Any]) -> dict[str, Any]:
 
 __all__ = ["ANSRGB", "ANSConfig", "ENCODERS", "ENCODER_CHANNELS", "EfficientNetLite0",
            "EfficientNetLite0Features", "IndoLayout", "IndoLayoutConfig", "MODELS", "OccAnt",
-           "ModelSpec", "OccAntConfig", "PatchDiscriminator", "ResNet18", "build_encoder", "build_model",
-           "config_from_saved", "get_spec", "load_pretrained", "load_torchvision_weights",
-           "pretrained_weights_path", "two_channel_to_classes"]
+           "ModelSpec", "OccAntConfig", "PatchDiscriminator", "ResNet18", "build_encoder",
+           "build_model", "config_from_saved", "get_spec", "load_pretrained",
+           "load_torchvision_weights", "pretrained_weights_path", "two_channel_to_classes"]

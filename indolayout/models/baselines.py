@@ -72,8 +72,8 @@ class ANSRGB(nn.Module):
                                 nn.ReLU(inplace=True))
         ups, ch, size = [], 64, c.grid
         while size < MAP:
-            ups += [nn.ConvTranspose2d(ch, max(16, ch // 2), 4, 2, 1), nn.BatchNorm2d(max(16, ch // 2)),
-                    nn.ReLU(inplace=True)]
+            ups += [nn.ConvTranspose2d(ch, max(16, ch // 2), 4, 2, 1),
+                    nn.BatchNorm2d(max(16, ch // 2)), nn.ReLU(inplace=True)]
             ch, size = max(16, ch // 2), size * 2
         self.decoder = nn.Sequential(*ups, nn.Conv2d(ch, 2, 3, padding=1))
 

@@ -247,7 +247,8 @@ def _add_window(b: _Builder, piece: WallPiece, k: int, rng, solid, room: str | N
     verts, faces = grid_face(o, u, v, None)
     b.add(SceneObject(f"window_{k}", "window", colored_mesh(verts, faces, glass), room=room))
     frame = []
-    for s0, s1, z0, z1 in ((-0.05, 0.0, sill - 0.05, top + 0.05), (1.0, 1.05, sill - 0.05, top + 0.05),
+    for s0, s1, z0, z1 in ((-0.05, 0.0, sill - 0.05, top + 0.05),
+                           (1.0, 1.05, sill - 0.05, top + 0.05),
                            (0.0, 1.0, sill - 0.05, sill), (0.0, 1.0, top, top + 0.05),
                            (0.48, 0.52, sill, top)):
         p0 = o + s0 * u
@@ -293,7 +294,8 @@ def _lights(rng, plan: FloorPlan, interior: dict, height: float, intensity) -> l
         warm = rng.uniform(0.0, 0.12)
         for i in range(nx):
             for j in range(ny):
-                p = (x0 + (i + 0.5) * (x1 - x0) / nx, y0 + (j + 0.5) * (y1 - y0) / ny, height - 0.15)
+                p = (x0 + (i + 0.5) * (x1 - x0) / nx, y0 + (j + 0.5) * (y1 - y0) / ny,
+                     height - 0.15)
                 out.append(Light(p, float(rng.uniform(*intensity)),
                                  (1.0, 1.0 - 0.4 * warm, 1.0 - warm), r.name))
     return out

@@ -37,9 +37,11 @@ SHIFTED_WALL_PAINTS: tuple[tuple[int, int, int], ...] = (
     (168, 188, 204), (204, 168, 146), (158, 174, 146), (214, 198, 150), (184, 164, 190),
     (140, 150, 160), (222, 180, 170),
 )
-SHIFTED_WOOD_TONES: tuple[tuple[int, int, int], ...] = ((92, 60, 44), (210, 184, 150), (150, 80, 50))
+SHIFTED_WOOD_TONES: tuple[tuple[int, int, int], ...] = ((92, 60, 44), (210, 184, 150),
+                                                        (150, 80, 50))
 SHIFTED_TILE_PAIRS: tuple[tuple[tuple[int, int, int], tuple[int, int, int]], ...] = (
-    ((235, 235, 230), (40, 40, 45)), ((200, 180, 150), (120, 90, 70)), ((170, 200, 210), (240, 240, 240)),
+    ((235, 235, 230), (40, 40, 45)), ((200, 180, 150), (120, 90, 70)),
+    ((170, 200, 210), (240, 240, 240)),
 )
 MATERIAL_VARIANTS = ("standard", "shifted")
 
@@ -188,7 +190,8 @@ def _shifted_floor(rng: np.random.Generator, name: str) -> SurfaceMaterial:
         repeat = rng.uniform(0.8, 1.2)
     elif kind == "checker":
         a, b = _pick(rng, SHIFTED_TILE_PAIRS)
-        img, repeat = checker_texture(rng, _jitter(a, rng, 5), _jitter(b, rng, 5)), rng.uniform(0.5, 0.8)
+        img, repeat = (checker_texture(rng, _jitter(a, rng, 5), _jitter(b, rng, 5)),
+                       rng.uniform(0.5, 0.8))
     else:
         base = _jitter(_pick(rng, SHIFTED_WALL_PAINTS), rng, 8)
         img, repeat = terrazzo_texture(rng, base), rng.uniform(0.8, 1.2)

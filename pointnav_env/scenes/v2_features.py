@@ -184,8 +184,8 @@ def leaf_mesh(leaf: DoorLeaf, height: float, thickness: float, rgb) -> trimesh.T
     c, s = math.cos(leaf.yaw), math.sin(leaf.yaw)
     cx = leaf.hinge[0] + c * leaf.length / 2
     cy = leaf.hinge[1] + s * leaf.length / 2
-    box.apply_transform(np.array([[c, -s, 0, cx], [s, c, 0, cy], [0, 0, 1, 0.01 + (height - 0.01) / 2],
-                                  [0, 0, 0, 1.0]]))
+    box.apply_transform(np.array([[c, -s, 0, cx], [s, c, 0, cy],
+                                  [0, 0, 1, 0.01 + (height - 0.01) / 2], [0, 0, 0, 1.0]]))
     faces = box.faces
     return colored_mesh(box.vertices[faces.reshape(-1)], np.arange(faces.size).reshape(-1, 3),
                         rgb)
