@@ -27,6 +27,7 @@ import os
 import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
@@ -34,7 +35,7 @@ from tqdm import tqdm
 from agents.mappers import MAPPER_REGISTRY, MAPPERS, make_mapper
 from agents.navigator import POSE_ESTIMATORS, NavigatorConfig, navigator_config
 from agents.pose_estimation import needs_depth as pose_needs_depth
-from experiments.agent_names import FOLLOWER, PPO_AGENT, navigator_agent
+from experiments.agent_names import FOLLOWER, LOCAL_POLICIES, PPO_AGENT, navigator_agent
 from experiments.pointnav_runner import RunSpec, agent_fingerprint, run_tasks, sensors_for
 from experiments.pointnav_stats import paired_comparisons
 from experiments.pointnav_summary import cpu_summary, label, read_records, summarize
@@ -98,14 +99,19 @@ def full_comparison_mappers(checkpoints: list[str]) -> tuple[list[str], list[str
     return [m for m in every if m not in left_out], left_out
 
 
-def parse(argv: list[str] | None) -> PointNavConfig:
+FULL_NUM_SCENES, FULL_EPISODES = 20, 30  # --mapper all: the full comparison
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line; every default is :class:`PointNavConfig`'s."""
+    d = PointNavConfig()
     p = argparse.ArgumentParser(prog="python -m experiments.pointnav",
                                 description=__doc__.split("\n")[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--mapper", action="append", default=None,
                    help=f"repeatable; {', '.join(MAPPERS)}, all, or a checkpoint .pt")
-    p.add_argument("--split", default="val", help="houses: train | val | test")
-    p.add_argument("--world", default="v1", choices=WORLDS,
+    p.add_argument("--split", default=d.split, help="houses: train | val | test")
+    p.add_argument("--world", default=d.world, choices=WORLDS,
                    help="house generator: v1 (tidy rooms), v2 (open plans, door leaves, "
                         "clutter, angled corners, photographed surfaces, lights by room) or "
                         "v2_heldout (v2 in a look no training house has)")
@@ -114,35 +120,40 @@ def parse(argv: list[str] | None) -> PointNavConfig:
                         "from: v1 (<name>.pt) or v2 (<name>_v2.pt, fine-tuned on world-v2 "
                         "houses); --checkpoint NAME=PATH still overrides one mapper")
     p.add_argument("--num-scenes", type=int, default=None,
-                   help="houses of the split to use (default 10; 20 with --mapper all)")
+                   help=f"houses of the split to use (default {d.num_scenes}; "
+                        f"{FULL_NUM_SCENES} with --mapper all)")
     p.add_argument("--episodes-per-difficulty", type=int, default=None,
                    help="episodes of each of easy / medium / hard, the same for every agent "
-                        "(default 4; 30 with --mapper all: the full comparison)")
-    p.add_argument("--seed", type=int, default=0,
+                        f"(default {d.episodes_per_difficulty}; {FULL_EPISODES} with --mapper "
+                        "all: the full comparison)")
+    p.add_argument("--seed", type=int, default=d.seed,
                    help="episode generation and the agents' random choices")
-    p.add_argument("--workers", type=int, default=1, help="episodes in parallel processes")
-    p.add_argument("--max-steps", type=int, default=500, help="steps before an episode is cut")
-    p.add_argument("--video", type=int, default=0, metavar="N", help="GIFs of N episodes per agent")
+    p.add_argument("--workers", type=int, default=d.workers,
+                   help="episodes in parallel processes")
+    p.add_argument("--max-steps", type=int, default=d.max_steps,
+                   help="steps before an episode is cut")
+    p.add_argument("--video", type=int, default=d.video, metavar="N",
+                   help="GIFs of N episodes per agent")
     p.add_argument("--no-follower", action="store_true",
                    help="leave out the shortest-path follower row (the upper bound)")
     p.add_argument("--local-policy", action="append", default=None,
                    help="heuristic (default) | learned; repeat for both side by side")
-    p.add_argument("--noise", type=float, default=0.0,
+    p.add_argument("--noise", type=float, default=d.noise,
                    help="LoCoBot actuation + odometry noise multiplier (0 = noise-free)")
     p.add_argument("--odometry-noise", type=float, default=None,
                    help="odometry noise multiplier alone (default: --noise); "
                         "--noise 1 --odometry-noise 0 = noisy motion, exact pose sensor")
-    p.add_argument("--local-goal-distance", type=float,
-                   default=NavigatorConfig.local_goal_distance,
+    p.add_argument("--local-goal-distance", type=float, default=d.local_goal_distance,
                    help="m along the planned path to the local policy's goal")
     p.add_argument("--pose-correction", action="store_true",
                    help="= --pose-estimator scan")
-    p.add_argument("--pose-estimator", default="none", choices=list(POSE_ESTIMATORS),
+    p.add_argument("--pose-estimator", default=d.pose_estimator, choices=list(POSE_ESTIMATORS),
                    help="the agent's pose with noisy odometry: none (the odometry), scan "
                         "(local map matched to the global map), depth (depth odometry fused "
                         "with the odometry; adds the depth sensor), depth+submap (the same, "
                         "matched against recent keyframes), learned (a CNN's correction of "
-                        "each odometry step, agents/learned_pose.py)")
+                        "each odometry step, agents/learned_pose.py); the others are the "
+                        "variants of experiments.bench_pose (docs/results.md)")
     p.add_argument("--sliding", action="store_true",
                    help="slide along obstacles on a blocked forward step (Habitat-lab's "
                         "default); off: a blocked step stops at the obstacle (OccAnt's setting)")
@@ -153,7 +164,7 @@ def parse(argv: list[str] | None) -> PointNavConfig:
                    help="extra agents: ppo (the end-to-end PPO baseline; --checkpoint ppo=PATH)")
     p.add_argument("--ppo-deterministic", action="store_true",
                    help="the PPO agent takes its most likely action (default: samples, seeded)")
-    p.add_argument("--precision", default="auto", choices=("auto", "fp32", "bf16"),
+    p.add_argument("--precision", default=d.precision, choices=("auto", "fp32", "bf16"),
                    help="learned mappers' inference: auto = bf16 only on a CPU with native bf16 "
                         "(avx512_bf16 / amx_bf16), else fp32")
     p.add_argument("--checkpoint", action="append", default=[], metavar="NAME=PATH",
@@ -167,54 +178,74 @@ def parse(argv: list[str] | None) -> PointNavConfig:
     p.add_argument("--scenes-dir", default=None, metavar="DIR",
                    help="the folder scene ids resolve against (Habitat's SCENES_DIR; a "
                         "leading data/scene_datasets/ is stripped), e.g. data/scene_datasets")
-    p.add_argument("--content-scenes", default="*",
+    p.add_argument("--content-scenes", default=",".join(d.content_scenes),
                    help="comma-separated scene names to keep (Habitat's CONTENT_SCENES), * = all")
-    p.add_argument("--scene-up", default="y", choices=("x", "y", "z", "-x", "-y", "-z"),
+    p.add_argument("--scene-up", default=d.scene_up, choices=("x", "y", "z", "-x", "-y", "-z"),
                    help="up axis of the dataset's scene files (Habitat's scans: y)")
-    p.add_argument("--max-triangles", type=int, default=0, metavar="N",
+    p.add_argument("--max-triangles", type=int, default=d.max_triangles, metavar="N",
                    help="decimate scene files of more than N triangles to about N (scans "
                         "too slow to render; 0 = never); see experiments.bench_world --scan")
     p.add_argument("--out", default=None, help="default results/pointnav/<mappers>")
     p.add_argument("--fresh", action="store_true", help="ignore episodes recorded earlier")
-    a = p.parse_args(argv)
+    return p
+
+
+def _chosen_mappers(a: argparse.Namespace) -> tuple[list[str], bool]:
+    """(the run's mappers, whether it is the full comparison ``--mapper all``)."""
     mappers = a.mapper if a.mapper is not None else ([] if a.agent else ["indolayout"])
-    full = "all" in mappers
-    if full:
-        mappers, unshipped = full_comparison_mappers(a.checkpoint)
-        for m in unshipped:
-            print(f"note: {m} has no shipped weights; left out of --mapper all (train it with "
-                  f"`python -m {get_spec(m).trainer}`, or pass --checkpoint {m}=PATH)",
-                  file=sys.stderr)
-    if a.num_scenes is None:
-        a.num_scenes = 20 if full else 10
-    if a.episodes_per_difficulty is None:
-        a.episodes_per_difficulty = 30 if full else 4
-    cfg = PointNavConfig(mappers=mappers, split=a.split, world=a.world, num_scenes=a.num_scenes,
-                         episodes_per_difficulty=a.episodes_per_difficulty, seed=a.seed,
-                         workers=a.workers, max_steps=a.max_steps, video=a.video,
-                         follower=not a.no_follower, noise=a.noise,
-                         odometry_noise=a.noise if a.odometry_noise is None else a.odometry_noise,
-                         local_goal_distance=a.local_goal_distance,
-                         pose_estimator="scan" if a.pose_correction else a.pose_estimator,
-                         sliding=a.sliding,
-                         nav=dict(_key_value(kv, p) for kv in a.nav),
-                         local_policies=a.local_policy or ["heuristic"], ppo=PPO_AGENT in a.agent,
-                         ppo_deterministic=a.ppo_deterministic, precision=a.precision,
-                         checkpoints=dict(kv.split("=", 1) for kv in a.checkpoint))
+    if "all" not in mappers:
+        return mappers, False
+    mappers, unshipped = full_comparison_mappers(a.checkpoint)
+    for m in unshipped:
+        print(f"note: {m} has no shipped weights; left out of --mapper all (train it with "
+              f"`python -m {get_spec(m).trainer}`, or pass --checkpoint {m}=PATH)",
+              file=sys.stderr)
+    return mappers, True
+
+
+def _given(value: int | None, default: int) -> int:
+    return default if value is None else value
+
+
+def _config_from_args(a: argparse.Namespace, p: argparse.ArgumentParser) -> PointNavConfig:
+    d = PointNavConfig()
+    mappers, full = _chosen_mappers(a)
+    for extra in a.agent:
+        if extra != PPO_AGENT:
+            p.error(f"unknown --agent {extra!r}; valid: {PPO_AGENT}")
+    cfg = PointNavConfig(
+        mappers=mappers, split=a.split, world=a.world,
+        num_scenes=_given(a.num_scenes, FULL_NUM_SCENES if full else d.num_scenes),
+        episodes_per_difficulty=_given(a.episodes_per_difficulty,
+                                       FULL_EPISODES if full else d.episodes_per_difficulty),
+        seed=a.seed, workers=a.workers, max_steps=a.max_steps, video=a.video,
+        follower=not a.no_follower, noise=a.noise,
+        odometry_noise=a.noise if a.odometry_noise is None else a.odometry_noise,
+        local_goal_distance=a.local_goal_distance,
+        pose_estimator="scan" if a.pose_correction else a.pose_estimator, sliding=a.sliding,
+        nav=dict(_key_value(kv, p) for kv in a.nav),
+        local_policies=a.local_policy or d.local_policies, ppo=PPO_AGENT in a.agent,
+        ppo_deterministic=a.ppo_deterministic, precision=a.precision,
+        checkpoints=dict(kv.split("=", 1) for kv in a.checkpoint), fresh=a.fresh)
     if a.weights != "v1":
         for m in mappers:
             if m in MAPPER_REGISTRY and MAPPER_REGISTRY[m].learned:
                 cfg.checkpoints.setdefault(m, f"{m}_{a.weights}")
     if a.episodes:
+        if cfg.world != "v1":
+            p.error("--world picks the --split houses; a --episodes dataset brings its own scenes")
         cfg.episodes, cfg.scene_up, cfg.max_triangles = a.episodes, a.scene_up, a.max_triangles
         cfg.scenes_dir = a.scenes_dir or ""
         cfg.content_scenes = [c.strip() for c in a.content_scenes.split(",") if c.strip()]
-    elif a.scenes_dir or a.content_scenes != "*":
+    elif a.scenes_dir or a.content_scenes != ",".join(d.content_scenes):
         p.error("--scenes-dir and --content-scenes need --episodes PATH (a Habitat dataset)")
-    for extra in a.agent:
-        if extra != PPO_AGENT:
-            p.error(f"unknown --agent {extra!r}; valid: {PPO_AGENT}")
-    tag = "+".join([Path(m).stem for m in mappers] + ([PPO_AGENT] if cfg.ppo else []))
+    return cfg
+
+
+def output_tag(cfg: PointNavConfig, weights: str = "v1") -> str:
+    """The run's folder under results/pointnav/: the agents, then every setting that differs
+    from the default (noise, pose estimator, sliding, weights), under the dataset or world."""
+    tag = "+".join([Path(m).stem for m in cfg.mappers] + ([PPO_AGENT] if cfg.ppo else []))
     if cfg.ppo and cfg.ppo_deterministic:
         tag += "_deterministic"
     if cfg.noise:
@@ -229,20 +260,23 @@ def parse(argv: list[str] | None) -> PointNavConfig:
         tag += f"_pose{cfg.pose_estimator}"
     if cfg.sliding:
         tag += "_sliding"
-    if a.weights != "v1":
-        tag += f"_weights{a.weights}"
+    if weights != "v1":
+        tag += f"_weights{weights}"
     if cfg.episodes:
-        if cfg.world != "v1":
-            p.error("--world picks the --split houses; a --episodes dataset brings its own scenes")
-        tag = f"{_dataset_tag(cfg.episodes, cfg.split)}/{tag}"
-    elif cfg.world != "v1":
-        tag = f"world_{cfg.world}/{tag}"
+        return f"{_dataset_tag(cfg.episodes, cfg.split)}/{tag}"
+    return f"world_{cfg.world}/{tag}" if cfg.world != "v1" else tag
+
+
+def parse(argv: list[str] | None) -> PointNavConfig:
+    """The command line -> :class:`PointNavConfig` (argparse exits on a bad flag)."""
+    p = build_parser()
+    a = p.parse_args(argv)
+    cfg = _config_from_args(a, p)
     try:
         navigator_config(cfg.nav)
     except ValueError as e:
         p.error(str(e))
-    cfg.out = a.out or f"results/pointnav/{tag}"
-    cfg.fresh = a.fresh
+    cfg.out = a.out or f"results/pointnav/{output_tag(cfg, a.weights)}"
     return cfg
 
 
@@ -336,21 +370,9 @@ def episodes_for(cfg: PointNavConfig) -> tuple[list, str]:
     return eps, "world"
 
 
-def main(argv: list[str] | None = None) -> int:
-    os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
-    cfg = parse(argv)
-    out = Path(cfg.out)
-    try:
-        for m in cfg.mappers:  # fail fast on a bad name or checkpoint
-            make_mapper(m, checkpoint=cfg.checkpoints.get(m))
-        for pol in cfg.local_policies:
-            if pol not in ("heuristic", "learned"):
-                raise ValueError(f"unknown local policy {pol!r}; valid: heuristic, learned")
-        episodes, scene_frame = episodes_for(cfg)
-    except (ValueError, KeyError, FileNotFoundError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    agents = agent_names(cfg)
+def run_spec(cfg: PointNavConfig, agents: list[str], episodes: list, scene_frame: str
+             ) -> RunSpec:
+    """What every episode worker needs: the env's settings, weights, navigator settings."""
     env_kwargs = {"split": cfg.split, "episodes": episodes, "image_size": cfg.image_size,
                   "sensors": sensors_for(agents, depth=pose_needs_depth(cfg.pose_estimator)),
                   "actuation_noise": cfg.noise,
@@ -359,17 +381,23 @@ def main(argv: list[str] | None = None) -> int:
         env_kwargs.update(scene_frame=scene_frame, scene_up=cfg.scene_up)
     if cfg.max_triangles:
         env_kwargs["max_triangles"] = cfg.max_triangles
-    spec = RunSpec(env_kwargs, cfg.checkpoints, cfg.seed, cfg.max_steps,
-                   str(out / "videos") if cfg.video else None,
+    return RunSpec(env_kwargs, cfg.checkpoints, cfg.seed, cfg.max_steps,
+                   str(Path(cfg.out) / "videos") if cfg.video else None,
                    navigator={**cfg.nav, "local_goal_distance": cfg.local_goal_distance,
                               "pose_estimator": cfg.pose_estimator,
                               "odometry_noise": cfg.odometry_noise},
                    ppo_deterministic=cfg.ppo_deterministic, precision=cfg.precision,
                    scenes=houses_fingerprint(episodes))
-    fingerprints = {a: agent_fingerprint(a, spec) for a in agents}
+
+
+def resumable_records(cfg: PointNavConfig, agents: list[str], fingerprints: dict[str, str]
+                      ) -> dict[str, list[dict]]:
+    """Per agent, the finished records of an earlier run that carry the same fingerprint
+    (none with ``--fresh``); the records files are rewritten to hold only those."""
+    out = Path(cfg.out)
     records = {a: [] if cfg.fresh else read_records(out / f"episodes_{a}.jsonl")
                for a in agents}
-    for a in agents:  # resume only finished records made with these weights and settings
+    for a in agents:
         kept = [r for r in records[a]
                 if r.get("fingerprint") == fingerprints[a] and r.get("error") is None]
         if len(kept) < len(records[a]):
@@ -382,14 +410,19 @@ def main(argv: list[str] | None = None) -> int:
             if kept:
                 path.write_text("".join(json.dumps(r, default=float) + "\n" for r in kept))
         records[a] = kept
+    return records
+
+
+def play(cfg: PointNavConfig, agents: list[str], episodes: list, spec: RunSpec,
+         records: dict[str, list[dict]], fingerprints: dict[str, str]) -> None:
+    """Run every (agent, episode) not in ``records``, appending each record to ``records``
+    and to the agent's ``episodes_<agent>.jsonl`` as it finishes; one progress bar per agent
+    (each agent's rate estimates its own remaining time)."""
+    out = Path(cfg.out)
     done = {(r["agent"], r["episode_id"]) for rs in records.values() for r in rs}
     tasks = [(a, e.to_dict(), i < cfg.video) for a in agents for i, e in enumerate(episodes)
              if (a, e.episode_id) not in done]
     tasks.sort(key=lambda t: t[1]["scene_id"])  # by scene: each worker loads a scene once
-    resolved = {**asdict(cfg), "navigator": asdict(navigator_config(spec.navigator))}
-    write_json(out / "config.json", resolved)
-    # one bar per agent: each agent's rate estimates its own remaining time (the follower's
-    # episodes are far faster than a learned mapper's)
     left = {a: sum(t[0] == a for t in tasks) for a in agents}
     bars = {a: tqdm(total=len(records[a]) + left[a], initial=len(records[a]), position=i,
                     desc=f"{a[:14]:>14} episodes", dynamic_ncols=True, leave=True)
@@ -404,28 +437,64 @@ def main(argv: list[str] | None = None) -> int:
         bar.update(1)
     for bar in bars.values():
         bar.close()
+
+
+def _paired_section(cfg: PointNavConfig, agents: list[str], records: list[dict]
+                    ) -> tuple[list[dict], str]:
+    """(paired comparison rows, their markdown section; "" with a single agent)."""
+    paired = paired_comparisons(records, [a for a in agents if a != FOLLOWER], cfg.seed)
+    for r in paired:
+        r["pair"] = f"{label(r['a'])} vs {label(r['b'])}"
+        r["spl_diff_ci"] = (f"{r['spl_diff']:+.3f} "
+                            f"[{r['spl_diff_lo']:+.3f}, {r['spl_diff_hi']:+.3f}]")
+    if not paired:
+        return paired, ""
+    table = markdown_table(
+        [r for r in paired if r["difficulty"] == "overall"]
+        + [r for r in paired if r["difficulty"] != "overall"],
+        ["difficulty", "pair", "success_a", "success_b", "only_a", "only_b", "mcnemar_p",
+         "spl_diff_ci", "spl_p"],
+        ["difficulty", "A vs B", "success A", "success B", "only A", "only B",
+         "McNemar p", "SPL A - B [95 % CI]", "paired bootstrap p"])
+    return paired, ("\n\n## Paired comparisons (same episodes)\n\n" + table
+                    + "\nOnly A / only B: episodes solved by one agent and not the other; "
+                    "McNemar's exact test on them, and a paired bootstrap (2,000 resamples of "
+                    "episodes) of the SPL difference.\n")
+
+
+def _table_notes(cfg: PointNavConfig, episodes: list, records: list[dict], rows: list[dict]
+                 ) -> str:
+    """The notes under the PointNav table: the run's settings and how to read the columns."""
+    overall = [r for r in rows if r["difficulty"] == "overall"]
+    nav = f"; navigator overrides {cfg.nav}" if cfg.nav else ""
+    return (_episodes_note(cfg, episodes, records) + f", seed {cfg.seed}; max "
+            f"{cfg.max_steps} steps; noise multipliers: actuation {cfg.noise:g}, "
+            f"odometry {cfg.odometry_noise:g}; local goals {cfg.local_goal_distance:g} m ahead "
+            f"on the plan; pose estimator {cfg.pose_estimator}; sliding "
+            f"{'on' if cfg.sliding else 'off'}{nav}; learned mappers at "
+            f"{resolve_precision(cfg.precision, 'cpu')} (--precision {cfg.precision}; "
+            f"{cpu_summary()}). Intervals: 95 % percentile bootstrap over episodes. Plans the "
+            "map changed: share of the navigator's plans whose local goal differs from a plan "
+            "on its collision marks alone; the mapper's share of the obstacle cells in the "
+            "planning windows (the rest are collision marks): "
+            + ", ".join(f"{r['key']} {r['mapper_cell_share']:.2f}" for r in overall
+                        if r["plans"])
+            + ". Agent work per step (mapper excluded), median ms: "
+            + ", ".join(f"{r['key']} {r['agent_ms']:.1f}" for r in overall
+                        if r["key"] != FOLLOWER) + ".")
+
+
+def write_report(cfg: PointNavConfig, agents: list[str], episodes: list,
+                 records: dict[str, list[dict]], resolved: dict[str, Any]) -> list[dict]:
+    """pointnav.md/.csv/.json (and pointnav_paired.csv) in the run folder; returns the rows."""
+    out = Path(cfg.out)
     all_records = [r for a in agents for r in records[a]]
     rows = summarize(all_records, cfg.seed)
     for r in rows:  # the markdown cells: mean [95 % interval]
         r["success_ci"] = f"{r['success']:.2f} [{r['success_lo']:.2f}, {r['success_hi']:.2f}]"
         r["spl_ci"] = f"{r['spl']:.2f} [{r['spl_lo']:.2f}, {r['spl_hi']:.2f}]"
-    paired = paired_comparisons(all_records, [a for a in agents if a != FOLLOWER], cfg.seed)
-    for r in paired:
-        r["pair"] = f"{label(r['a'])} vs {label(r['b'])}"
-        r["spl_diff_ci"] = (f"{r['spl_diff']:+.3f} "
-                            f"[{r['spl_diff_lo']:+.3f}, {r['spl_diff_hi']:+.3f}]")
-    paired_md = ""
+    paired, paired_md = _paired_section(cfg, agents, all_records)
     if paired:
-        paired_md = ("\n\n## Paired comparisons (same episodes)\n\n" + markdown_table(
-            [r for r in paired if r["difficulty"] == "overall"] +
-            [r for r in paired if r["difficulty"] != "overall"],
-            ["difficulty", "pair", "success_a", "success_b", "only_a", "only_b", "mcnemar_p",
-             "spl_diff_ci", "spl_p"],
-            ["difficulty", "A vs B", "success A", "success B", "only A", "only B",
-             "McNemar p", "SPL A - B [95 % CI]", "paired bootstrap p"]) +
-            "\nOnly A / only B: episodes solved by one agent and not the other; McNemar's "
-            "exact test on them, and a paired bootstrap (2,000 resamples of episodes) of the "
-            "SPL difference.\n")
         write_csv(out / "pointnav_paired.csv", paired)
     write_table(out, "pointnav", rows,
                 ["difficulty", "agent", "success_ci", "spl_ci", "soft_spl", "time", "collisions",
@@ -434,32 +503,43 @@ def main(argv: list[str] | None = None) -> int:
                 ["difficulty", "agent", "success [95 % CI]", "SPL [95 % CI]", "SoftSPL",
                  "time (steps)", "collisions", "mapper ms/step", "plans the map changed",
                  "episodes", "errors"],
-                notes=_episodes_note(cfg, episodes, all_records) + f", seed {cfg.seed}; max "
-                      f"{cfg.max_steps} steps; noise multipliers: actuation {cfg.noise:g}, "
-                      f"odometry {cfg.odometry_noise:g}; local "
-                      f"goals {cfg.local_goal_distance:g} m ahead on the plan; pose estimator "
-                      f"{cfg.pose_estimator}; sliding "
-                      f"{'on' if cfg.sliding else 'off'}"
-                      + (f"; navigator overrides {cfg.nav}" if cfg.nav else "")
-                      + f"; learned mappers at {resolve_precision(cfg.precision, 'cpu')} "
-                      f"(--precision {cfg.precision}; {cpu_summary()}). Intervals: "
-                      "95 % percentile bootstrap over episodes. Plans the map changed: share of "
-                      "the navigator's plans whose local goal differs from a plan on its "
-                      "collision marks alone; the mapper's share of the obstacle cells in the "
-                      "planning windows (the rest are collision marks): " + ", ".join(
-                          f"{r['key']} {r['mapper_cell_share']:.2f}" for r in rows
-                          if r["difficulty"] == "overall" and r["plans"]) + ". Agent "
-                      "work per step (mapper excluded), median ms: " + ", ".join(
-                          f"{r['key']} {r['agent_ms']:.1f}" for r in rows
-                          if r["difficulty"] == "overall" and r["key"] != FOLLOWER) + "."
-                      + paired_md,
+                notes=_table_notes(cfg, episodes, all_records, rows) + paired_md,
                 extra={"paired": paired})
-    print((out / "pointnav.md").read_text())
+    return rows
+
+
+def _check_inputs(cfg: PointNavConfig) -> None:
+    """Fail fast on a bad mapper name, checkpoint or local policy."""
+    for m in cfg.mappers:
+        make_mapper(m, checkpoint=cfg.checkpoints.get(m))
+    for pol in cfg.local_policies:
+        if pol not in LOCAL_POLICIES:
+            raise ValueError(f"unknown local policy {pol!r}; valid: {', '.join(LOCAL_POLICIES)}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+    cfg = parse(argv)
+    try:
+        _check_inputs(cfg)
+        episodes, scene_frame = episodes_for(cfg)
+    except (ValueError, KeyError, FileNotFoundError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    agents = agent_names(cfg)
+    spec = run_spec(cfg, agents, episodes, scene_frame)
+    fingerprints = {a: agent_fingerprint(a, spec) for a in agents}
+    records = resumable_records(cfg, agents, fingerprints)
+    resolved = {**asdict(cfg), "navigator": asdict(navigator_config(spec.navigator))}
+    write_json(Path(cfg.out) / "config.json", resolved)
+    play(cfg, agents, episodes, spec, records, fingerprints)
+    rows = write_report(cfg, agents, episodes, records, resolved)
+    print((Path(cfg.out) / "pointnav.md").read_text())
     for r in rows:
         if r["difficulty"] == "overall" and r["plans"] and r["mapper_changed"] == 0:
             print(f"note: the {r['agent']} mapper changed none of its {r['plans']} plans: the "
                   "navigator steered by its collision marks alone")
-    if cfg.episodes_per_difficulty < 30 and not cfg.noise:
+    if cfg.episodes_per_difficulty < FULL_EPISODES and not cfg.noise:
         print("The full comparison (30 episodes per difficulty on 20 val houses, every mapper): "
               "python -m experiments.pointnav --mapper all --workers 2 (30 per difficulty on "
               "20 houses by default); results in results/pointnav/ (docs/results.md).")

@@ -13,3 +13,4 @@ git worktree add -q --detach "$tmp/tree" "$ref"
 (cd "$tmp/tree" && "$py" "$OLDPWD/scripts/same_records.py" record "$tmp/before")
 "$py" scripts/same_records.py record "$tmp/after"
 "$py" scripts/same_records.py compare "$tmp/before" "$tmp/after"
+[ -z "${KEEP:-}" ] || cp -r "$tmp/before" "$tmp/after" "$KEEP"
