@@ -23,15 +23,31 @@ def _cfg(root: Path, **kw):
     return get_train_config("tiny", data_root=str(root), **kw)
 
 
+class TinyRuns:
+    """A folder of tiny runs (4 steps each), one per model, each trained on first use:
+    ``runs / "ans"`` trains ans once and returns its folder; other names are plain paths."""
+
+    def __init__(self, root: Path, out: Path) -> None:
+        self.root, self.out = root, out
+
+    def __truediv__(self, name: str) -> Path:
+        path = self.out / name
+        if name in LAYOUT_MODELS and not (path / "best.pt").exists():
+            train(_cfg(self.root, model=name), path, progress=False)
+        return path
+
+    def __fspath__(self) -> str:
+        return str(self.out)
+
+    __str__ = __fspath__
+
+
 @pytest.fixture(scope="module")
-def runs(toy_layout_root, tmp_path_factory) -> Path:
-    """One tiny run per model (4 steps each)."""
-    out = tmp_path_factory.mktemp("runs")
-    for name in LAYOUT_MODELS:
-        train(_cfg(toy_layout_root, model=name), out / name, progress=False)
-    return out
+def runs(toy_layout_root, tmp_path_factory) -> TinyRuns:
+    return TinyRuns(toy_layout_root, tmp_path_factory.mktemp("runs"))
 
 
+@pytest.mark.slow
 def test_runs_write_logs_checkpoints_and_summary(runs, toy_layout_root):
     from indolayout.data.dataset import IndoSceneDataset
     from indolayout.evaluate import evaluate_model
@@ -171,6 +187,8 @@ def test_table_commands_smoke(runs, toy_layout_root, tmp_path):
     from experiments import layout_tables
     from experiments.train_suite import SUITES
 
+    for name in LAYOUT_MODELS:
+        assert (runs / name / "best.pt").exists()  # trains the tiny run first
     for run, over in SUITES["ablation"].items():  # tiny ablation runs beside the models
         if run == "indolayout":  # the "all" row: the models' run, trained by the fixture
             continue
