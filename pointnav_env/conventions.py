@@ -190,11 +190,16 @@ def local_map_grid(pose: tuple[float, float, float] | None = None) -> np.ndarray
     return np.stack([x + c * forward - s * left, y + s * forward + c * left], axis=-1)
 
 
+DIFFICULTIES: tuple[str, str, str] = ("easy", "medium", "hard")
+DIFFICULTY_BANDS: dict[str, tuple[float, float]] = {
+    "easy": (0.0, 5.0), "medium": (5.0, 10.0), "hard": (10.0, math.inf)}
+"""Geodesic band of each difficulty, metres, ``[low, high)`` (OccAnt's evaluation split)."""
+
+
 def difficulty_of(geodesic_distance: float) -> str:
-    """PointNav difficulty by geodesic start-goal distance (OccAnt): easy < 5 m <= medium
-    < 10 m <= hard."""
-    if geodesic_distance < 5.0:
-        return "easy"
-    if geodesic_distance < 10.0:
-        return "medium"
-    return "hard"
+    """PointNav difficulty by geodesic start-goal distance (:data:`DIFFICULTY_BANDS`):
+    easy < 5 m <= medium < 10 m <= hard."""
+    for name in DIFFICULTIES:
+        if geodesic_distance < DIFFICULTY_BANDS[name][1]:
+            return name
+    return DIFFICULTIES[-1]

@@ -10,12 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from pointnav_env.conventions import difficulty_of
-
-DIFFICULTIES: tuple[str, str, str] = ("easy", "medium", "hard")
-DIFFICULTY_BANDS: dict[str, tuple[float, float]] = {
-    "easy": (0.0, 5.0), "medium": (5.0, 10.0), "hard": (10.0, math.inf)}
-"""Geodesic band of each difficulty, metres, ``[low, high)`` (OccAnt's evaluation split)."""
+# re-exported: the episode modules import them from here
+from pointnav_env.conventions import DIFFICULTIES, DIFFICULTY_BANDS, difficulty_of  # noqa: F401
 
 
 class EpisodeGenerationError(ValueError):
