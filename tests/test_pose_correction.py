@@ -109,9 +109,9 @@ def _corrected_run(odometry_noise: float, steps: int = 80, estimator: str = "sca
 # the 6 m run's own trajectory happens to leave the sensor only 0.12 m off; at 1x and 2x the
 # 6 m range ends 1 mm off, the 4 m range 19 and 50 mm (measured 21 December)
 @pytest.mark.parametrize("estimator,noise", [
-    ("scan", 4.0), ("depth", 4.0), ("depth+depthmap", 4.0), ("depth+submap", 4.0),
-    ("depth+manhattan", 4.0), ("depth+manhattan6m", 2.0),
-    pytest.param("depth+scan", 4.0, marks=pytest.mark.slow)])
+    ("scan", 4.0), ("depth", 4.0), ("depth+manhattan6m", 2.0),  # the agent's choices
+    *(pytest.param(e, 4.0, marks=pytest.mark.slow)  # the benchmark's other variants
+      for e in ("depth+depthmap", "depth+submap", "depth+manhattan", "depth+scan"))])
 def test_pose_estimators_keep_an_exact_pose_and_drift_less_than_the_sensor(estimator, noise):
     corrected, sensor = _corrected_run(0.0, estimator=estimator)
     assert sensor < 1e-5 and corrected <= 0.05               # no noise: (almost) no harm
