@@ -31,3 +31,23 @@ def add_dataclass_args(parser: argparse.ArgumentParser, defaults: Any) -> None:
 def config_from_args(cls: type[T], args: argparse.Namespace) -> T:
     """An instance of dataclass ``cls`` from the flags added by :func:`add_dataclass_args`."""
     return cls(**{f.name: getattr(args, f.name) for f in fields(cls)})
+
+
+def add_model_args(parser: argparse.ArgumentParser, models: tuple[str, ...]) -> None:
+    """``--models a,b,c`` (default ``models``) and repeatable ``--checkpoint NAME=PATH``
+    (a model's weights other than the shipped ones); read them with :func:`models_from_args`."""
+    parser.add_argument("--models", default=",".join(models),
+                        help="comma-separated model names (default: %(default)s)")
+    parser.add_argument("--checkpoint", action="append", default=[], metavar="NAME=PATH",
+                        help="weights of model NAME (default: the shipped ones)")
+
+
+def models_from_args(parser: argparse.ArgumentParser, args: argparse.Namespace
+                     ) -> tuple[tuple[str, ...], dict[str, str]]:
+    """(model names, {name: checkpoint path}) from :func:`add_model_args`' flags; an argparse
+    error for a ``--checkpoint`` without ``=``."""
+    bad = [kv for kv in args.checkpoint if "=" not in kv]
+    if bad:
+        parser.error(f"--checkpoint takes NAME=PATH, got {bad[0]!r}")
+    models = tuple(m.strip() for m in args.models.split(",") if m.strip())
+    return models, dict(kv.split("=", 1) for kv in args.checkpoint)

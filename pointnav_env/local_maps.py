@@ -275,6 +275,33 @@ def depth_points(depth: np.ndarray, hfov_deg: float = HFOV_DEG,
     return np.stack([dv, left_k[valid] * dv, camera_height + up_k[valid] * dv], axis=-1)
 
 
+def pixel_cells(depth: np.ndarray, hfov_deg: float = HFOV_DEG,
+                camera_height: float = CAMERA_HEIGHT, *, size: int = LOCAL_MAP_SIZE,
+                resolution: float = LOCAL_MAP_RESOLUTION
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Where each pixel of a depth image lands in the local map (same camera model as
+    :func:`visible_local_map`).
+
+    Args:
+        depth: (H, W) z-depth (m), 0 or non-finite where nothing was hit.
+
+    Returns:
+        row, col: (H, W) int64 local-map cell of each pixel's point (may lie outside
+        ``[0, size)``: beyond the 3.2 m map); height: (H, W) float32 m above the floor;
+        hit: (H, W) bool, depth > 0 and finite (row, col and height of other pixels are
+        meaningless).
+    """
+    d = np.asarray(depth, dtype=np.float32)
+    if d.ndim != 2:
+        raise ValueError(f"depth must be (H, W), got shape {d.shape}")
+    left_k, up_k = _pixel_rays(d.shape[0], d.shape[1], float(hfov_deg))
+    hit = (d > 0) & np.isfinite(d)  # d > 0 is False for NaN too
+    z = np.where(hit, d, np.float32(0))
+    row = np.floor(size - z / resolution).astype(np.int64)
+    col = np.floor(size / 2 - left_k * z / resolution).astype(np.int64)
+    return row, col, camera_height + up_k * z, hit
+
+
 def visible_local_map(depth: np.ndarray, hfov_deg: float = HFOV_DEG,
                       camera_height: float = CAMERA_HEIGHT,
                       min_height: float = OBSTACLE_MIN_HEIGHT,
@@ -304,18 +331,12 @@ def visible_local_map(depth: np.ndarray, hfov_deg: float = HFOV_DEG,
         128 px, about one image row per 5 cells at 3 m), which leaves gaps there.
     """
     d = np.asarray(depth, dtype=np.float32)
-    if d.ndim != 2:
-        raise ValueError(f"depth must be (H, W), got shape {d.shape}")
-    n, res = size, resolution
-    left_k, up_k = _pixel_rays(d.shape[0], d.shape[1], float(hfov_deg))
-    valid = d > 0  # False for NaN too
+    n = size
+    row, col, height, valid = pixel_cells(d, hfov_deg, camera_height, size=size,
+                                          resolution=resolution)
     if max_depth is not None:
         valid &= d <= max_depth
-    valid &= np.isfinite(d)
-    dv = d[valid]
-    row = np.floor(n - dv / res).astype(np.int64)
-    col = np.floor(n / 2 - left_k[valid] * dv / res).astype(np.int64)
-    h = camera_height + up_k[valid] * dv
+    row, col, h = row[valid], col[valid], height[valid]
     inside = (row >= 0) & (row < n) & (col >= 0) & (col < n)
     flat = row * n + col
     occ = np.zeros(n * n, np.uint8)

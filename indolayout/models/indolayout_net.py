@@ -99,6 +99,12 @@ class TransformerBlock(nn.Module):
         x = x + self.attn(h, h, h, need_weights=False)[0]
         return x + self.mlp(self.norm2(x))
 
+    def attention_weights(self, x: torch.Tensor) -> torch.Tensor:
+        """Tokens (B, N, C), as :meth:`forward` takes them -> the head-averaged attention
+        (B, N, N) of its self-attention (row: query, column: key; rows sum to 1)."""
+        h = self.norm1(x + self.pos)
+        return self.attn(h, h, h, need_weights=True, average_attn_weights=True)[1]
+
 
 def _up_block(cin: int, cout: int) -> nn.Sequential:
     return nn.Sequential(nn.Conv2d(cin, cout, 3, padding=1, bias=False), nn.BatchNorm2d(cout),
@@ -130,12 +136,23 @@ class IndoLayout(nn.Module):
         self.decoder = nn.Sequential(*[_up_block(chans[i], chans[i + 1]) for i in range(stages)])
         self.head = nn.Conv2d(chans[stages], 3, 3, padding=1)
 
-    def forward(self, rgb: torch.Tensor) -> torch.Tensor:
+    def token_grid(self, rgb: torch.Tensor) -> torch.Tensor:
+        """rgb (B, 3, S, S) -> the token grid (B, token_channels, grid, grid) before the
+        transformer."""
         s = self.config.input_size
         if rgb.ndim != 4 or rgb.shape[1] != 3 or rgb.shape[-2:] != (s, s):
             raise ValueError(f"IndoLayout expects rgb of shape (B, 3, {s}, {s}), got "
                              f"{tuple(rgb.shape)}")
-        x = self.reduce(self.encoder.encode(rgb)[-1])
+        return self.reduce(self.encoder.encode(rgb)[-1])
+
+    def tokens(self, rgb: torch.Tensor) -> torch.Tensor:
+        """rgb (B, 3, S, S) -> the transformer's input tokens (B, grid * grid, C), row-major
+        over the token grid (token ``i`` covers image patch row ``i // grid``, column
+        ``i % grid``)."""
+        return self.token_grid(rgb).flatten(2).transpose(1, 2)
+
+    def forward(self, rgb: torch.Tensor) -> torch.Tensor:
+        x = self.token_grid(rgb)
         if self.transformer is not None:
             b, ch, h, w = x.shape
             t = self.transformer(x.flatten(2).transpose(1, 2))
