@@ -15,9 +15,11 @@ features), hence the default.
 Pixel surfaces, from the frame's depth (:func:`pointnav_env.local_maps.pixel_cells`, the
 camera of the dataset) and its amodal label (agent at the bottom-centre, 0.025 m cells):
 
-* ``occupied surface``: the pixel hits something inside the 3.2 m map, 0.2-1.5 m above the
-  floor (the obstacle band), and the label is occupied within one cell of where it lands;
-* ``floor``: the pixel hits the floor (< 0.1 m high) inside the map where the label is free.
+* ``occupied surface``: the pixel hits something inside the 3.2 m map at most 1.5 m above
+  the floor (the top of the obstacle band), and the label is occupied within one cell of
+  where it lands: obstacles and their foot, where they meet the floor;
+* ``floor``: the pixel hits the floor (< 0.1 m high) inside the map where the label is free,
+  and is not on the occupied surface (an obstacle's foot).
 
 The focus ratio of a saliency map on a surface is ``(share of saliency on the surface) /
 (share of pixels on the surface)``: 1 is no preference, above 1 the map concentrates there.
@@ -35,7 +37,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from indolayout.inference import logits_to_classes, logits_to_probs
-from pointnav_env.conventions import FREE, OBSTACLE_MAX_HEIGHT, OBSTACLE_MIN_HEIGHT, OCCUPIED
+from pointnav_env.conventions import FREE, OBSTACLE_MAX_HEIGHT, OCCUPIED
 from pointnav_env.local_maps import pixel_cells
 
 SUPPORTED = ("indolayout", "ans", "occant")
@@ -132,9 +134,9 @@ def surfaces(depth: np.ndarray, layout: np.ndarray) -> Surfaces:
         inside = hit & (row >= 0) & (row < n) & (col >= 0) & (col < n)
         r, c = np.clip(row, 0, n - 1), np.clip(col, 0, n - 1)
         occ_near = _dilate(lab == OCCUPIED)
-        body = (height >= OBSTACLE_MIN_HEIGHT) & (height <= OBSTACLE_MAX_HEIGHT)
-        occ_masks.append(inside & body & occ_near[r, c])
-        floor_masks.append(inside & (height < FLOOR_MAX_HEIGHT) & (lab[r, c] == FREE))
+        occupied = inside & (height <= OBSTACLE_MAX_HEIGHT) & occ_near[r, c]
+        occ_masks.append(occupied)
+        floor_masks.append(inside & ~occupied & (height < FLOOR_MAX_HEIGHT) & (lab[r, c] == FREE))
     return Surfaces(np.stack(occ_masks), np.stack(floor_masks))
 
 

@@ -58,16 +58,20 @@ def test_surfaces_split_a_wall_and_the_floor_by_label():
 
     depth, layout = _wall_and_floor()
     s = surfaces(depth[None], layout[None])
-    rows = np.arange(128)[:, None].repeat(128, 1)
     up = np.array([_pixel_slope(k) for k in range(128)])[:, None].repeat(128, 1)
     wall_height = CAMERA_HEIGHT + up * 1.5
     on_wall = depth == np.float32(1.5)
-    in_band = on_wall & (wall_height >= 0.2) & (wall_height <= 1.5)
-    assert in_band.any() and s.occupied[0][in_band].all()
-    assert not s.occupied[0][~in_band].any()          # above the band, or on the floor
-    floor_rows = rows[s.floor[0]]
-    assert s.floor[0].any() and not (s.floor[0] & on_wall).any()
-    assert floor_rows.min() > rows[on_wall].max()      # the floor is below the wall's foot
+    in_band = on_wall & (wall_height <= 1.5)
+    assert in_band.any() and not in_band.all()
+    # floor pixels: the row of the cell each lands on, within one cell of the wall's two rows
+    # (its foot: occupied surface), or on the free cells before it (floor)
+    wall_row = math.floor(128 - 1.5 / LOCAL_MAP_RESOLUTION)
+    pix_row = np.floor(128 - depth / np.float32(LOCAL_MAP_RESOLUTION))
+    foot = ~on_wall & (pix_row >= wall_row - 2) & (pix_row <= wall_row + 1)
+    floor = ~on_wall & (pix_row >= wall_row + 2) & (pix_row < 128)
+    assert foot.any() and floor.any()
+    np.testing.assert_array_equal(s.occupied[0], in_band | foot)
+    np.testing.assert_array_equal(s.floor[0], floor)
 
 
 def test_focus_ratio_and_attention_focus_by_hand():
