@@ -40,6 +40,7 @@ from experiments.pointnav_runner import RunSpec, agent_fingerprint, run_tasks, s
 from experiments.pointnav_stats import paired_comparisons
 from experiments.pointnav_summary import cpu_summary, label, read_records, summarize
 from experiments.report import markdown_table, write_csv, write_table
+from experiments.report_html import write_report as write_html_report
 from indolayout.models import get_spec
 from indolayout.precision import resolve_precision
 from indolayout.weights import read_manifest
@@ -383,6 +384,7 @@ def run_spec(cfg: PointNavConfig, agents: list[str], episodes: list, scene_frame
         env_kwargs["max_triangles"] = cfg.max_triangles
     return RunSpec(env_kwargs, cfg.checkpoints, cfg.seed, cfg.max_steps,
                    str(Path(cfg.out) / "videos") if cfg.video else None,
+                   maps_dir=str(Path(cfg.out) / "maps"),
                    navigator={**cfg.nav, "local_goal_distance": cfg.local_goal_distance,
                               "pose_estimator": cfg.pose_estimator,
                               "odometry_noise": cfg.odometry_noise},
@@ -505,6 +507,7 @@ def write_report(cfg: PointNavConfig, agents: list[str], episodes: list,
                  "episodes", "errors"],
                 notes=_table_notes(cfg, episodes, all_records, rows) + paired_md,
                 extra={"paired": paired})
+    write_html_report([out])
     return rows
 
 

@@ -67,6 +67,7 @@ class RunSpec:
     seed: int
     max_steps: int
     video_dir: str | None = None
+    maps_dir: str | None = None  # where each scene's top-down map is saved for the report
     navigator: dict[str, Any] = field(default_factory=dict)  # NavigatorConfig overrides
     ppo_deterministic: bool = False                          # the PPO agent's argmax actions
     precision: str = "auto"                                  # learned mappers' autocast
@@ -166,6 +167,12 @@ def _pose_error(env, believed: np.ndarray) -> float:
     return float(np.hypot(*(np.asarray(believed[:2], float) - true[:2])))
 
 
+def _position(env) -> list[float]:
+    """The agent's true world position [x, y] (m), to the centimetre (the report's path)."""
+    a = env.unwrapped.sim.agent
+    return [round(float(a.x), 2), round(float(a.y), 2)]
+
+
 def run_episode(env, agent, episode: PointNavEpisode, max_steps: int,
                 recorder: Any | None = None, seed: int = 0) -> dict[str, Any]:
     """Play one episode; returns its record (measures of the last step, steps, timings).
@@ -177,6 +184,7 @@ def run_episode(env, agent, episode: PointNavEpisode, max_steps: int,
     storey = env.unwrapped.sim.bundle.storey
     agent.reset(seed=s)
     steps, agent_s, pose_error = 0, [], None
+    path, collided = [_position(env)], []
     mapper = getattr(agent, "mapper", None)
     done = False
     while not done and steps < max_steps:
@@ -194,6 +202,9 @@ def run_episode(env, agent, episode: PointNavEpisode, max_steps: int,
             recorder.add(obs, agent, env)
         obs, _, done, _, info = env.step(action)
         steps += 1
+        path.append(_position(env))
+        if info.get("collided"):
+            collided.append(steps)
     rec = {k: info[k] for k in ("success", "spl", "soft_spl", "distance_to_goal", "path_length",
                                 "collisions", "odometry_error", "odometry_heading_error")
            if k in info}
@@ -205,7 +216,8 @@ def run_episode(env, agent, episode: PointNavEpisode, max_steps: int,
         if hasattr(state, key):
             rec[key] = int(getattr(state, key))
     rec.update(steps=steps, stopped=bool(done), geodesic_recomputed=float(recomputed),
-               storey=storey,
+               storey=storey, path=path, collided_steps=collided,
+               goal=[round(float(v), 2) for v in env.unwrapped.episode.goal_position[:2]],
                agent_ms_median=1000 * float(np.median(agent_s)) if agent_s else math.nan)
     if isinstance(mapper, TimedMapper) and mapper.seconds:
         rec["mapper_ms_median"] = 1000 * float(np.median(mapper.seconds[-steps:]))
@@ -293,6 +305,10 @@ def play(task: tuple[str, dict[str, Any], bool]) -> dict[str, Any]:
             rec["video"] = str(recorder.save(Path(_WORKER["spec"].video_dir)
                                              / f"{name}_{episode.episode_id}.gif"))
         rec["error"] = None
+        if _WORKER["spec"].maps_dir:
+            from experiments.report_maps import save_scene_map
+
+            save_scene_map(env, episode.scene_id, Path(_WORKER["spec"].maps_dir))
     except Exception as e:
         rec = {"success": 0.0, "spl": 0.0, "soft_spl": 0.0, "steps": 0,
                "error": f"{type(e).__name__}: {e}", "traceback": traceback.format_exc(limit=4)}
