@@ -29,6 +29,7 @@ class with ``name``, ``needs`` and ``predict`` plus one entry::
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,10 +39,11 @@ import cv2
 import numpy as np
 import torch
 
-from indolayout.inference import predict, projection_from_classes
+from indolayout.inference import check_rgb, logits_to_probs, predict, projection_from_classes
 from indolayout.models import MODELS, get_spec
+from indolayout.onnx_backend import BACKENDS, OrtNetwork, load_network, ort_logits
 from indolayout.precision import resolve_precision
-from indolayout.weights import resolve_checkpoint, shipped_temperature
+from indolayout.weights import resolve_checkpoint, shipped_temperature, weights_file
 from pointnav_env.conventions import CAMERA_HEIGHT, HFOV_DEG
 from pointnav_env.local_maps import visible_local_map
 
@@ -103,12 +105,19 @@ class LearnedMapper:
     autocast where the CPU / GPU has native bf16, fp32 otherwise), "fp32" or "bf16"; the
     resolved value is :attr:`precision`. ``temperature`` divides the logits before the
     probabilities (:mod:`indolayout.temperature`); None: the shipped weights' fitted
-    ``temperature`` when the manifest has one, else 1 (a checkpoint path: 1)."""
+    ``temperature`` when the manifest has one, else 1 (a checkpoint path: 1).
+
+    ``backend``: "torch" (PyTorch eager), "onnxruntime" (the network exported to ONNX once
+    and run by ONNX Runtime in fp32, :mod:`indolayout.onnx_backend`; ``precision`` then does
+    not apply) or "auto" (whichever runs this model faster on this machine, timed on a few
+    frames when the mapper is made); the resolved value is :attr:`backend`."""
 
     def __init__(self, name_or_path: str | Path, expect: str | None = None,
                  hfov_deg: float = HFOV_DEG, camera_height: float = CAMERA_HEIGHT,
                  device: str = "cpu", precision: str = "auto",
-                 temperature: float | None = None) -> None:
+                 temperature: float | None = None, backend: str = "torch") -> None:
+        if backend not in BACKENDS:
+            raise ValueError(f"unknown backend {backend!r}; valid: {', '.join(BACKENDS)}")
         self.model, blob = resolve_checkpoint(name_or_path, expect=expect)
         self.temperature = (shipped_temperature(str(name_or_path)) if temperature is None
                             else float(temperature))
@@ -120,6 +129,31 @@ class LearnedMapper:
         self.depth = (DepthMapper(hfov_deg, camera_height) if get_spec(self.name).needs_depth
                       else None)
         self.needs = ("rgb", "depth") if self.depth else ("rgb",)
+        self.network: OrtNetwork | None = None
+        if backend != "torch":
+            if device != "cpu":
+                raise ValueError("the onnxruntime backend runs on the CPU; use device='cpu'")
+            self.network = load_network(self.name, self.model, weights_file(name_or_path))
+        self.backend = backend if backend != "auto" else self._faster_backend()
+        if self.backend == "torch":
+            self.network = None
+
+    def _faster_backend(self, frames: int = 8) -> str:
+        """"torch" or "onnxruntime", whichever predicts a frame faster (median of
+        ``frames`` timed runs after two warm-ups)."""
+        obs = {"rgb": np.zeros((self.size, self.size, 3), np.uint8),
+               "depth": np.full((self.size, self.size), 2.0, np.float32)}
+        times = {}
+        for backend in ("torch", "onnxruntime"):
+            self.backend = backend
+            runs = []
+            for _ in range(frames + 2):
+                t0 = time.perf_counter()
+                self.predict(obs)
+                runs.append(time.perf_counter() - t0)
+            times[backend] = float(np.median(runs[2:]))
+        self.backend_seconds = times
+        return min(times, key=times.get)
 
     def _rgb(self, observation: dict[str, np.ndarray]) -> torch.Tensor:
         rgb = _require(observation, "rgb", self.name)
@@ -134,9 +168,14 @@ class LearnedMapper:
         if self.depth is not None:
             proj = projection_from_classes(torch.from_numpy(
                 self.depth.classes(observation).astype(np.int64))[None])
-        probs, _ = predict(self.name, self.model, self._rgb(observation), proj,
-                           precision=self.precision, temperature=self.temperature)
-        return probs[0].numpy()
+        rgb = self._rgb(observation)
+        if self.backend == "torch":
+            probs, _ = predict(self.name, self.model, rgb, proj, precision=self.precision,
+                               temperature=self.temperature)
+            return probs[0].numpy()
+        check_rgb(rgb, self.size)
+        logits = ort_logits(self.name, self.model, self.network, rgb, proj)
+        return logits_to_probs(self.name, logits, self.temperature)[0].numpy()
 
 
 @dataclass(frozen=True)

@@ -25,14 +25,14 @@ import argparse
 import json
 import os
 import sys
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
-from agents.mappers import MAPPER_REGISTRY, MAPPERS, make_mapper
+from agents.mappers import LEARNED, MAPPER_REGISTRY, MAPPERS, make_mapper
 from agents.navigator import POSE_ESTIMATORS, NavigatorConfig, navigator_config
 from agents.pose_estimation import needs_depth as pose_needs_depth
 from experiments.agent_names import FOLLOWER, LOCAL_POLICIES, PPO_AGENT, navigator_agent
@@ -42,6 +42,7 @@ from experiments.pointnav_summary import cpu_summary, label, read_records, summa
 from experiments.report import markdown_table, write_csv, write_table
 from experiments.report_html import write_report as write_html_report
 from indolayout.models import get_spec
+from indolayout.onnx_backend import BACKENDS
 from indolayout.precision import resolve_precision
 from indolayout.weights import read_manifest
 from pointnav_env.episodes import generate_split_episodes, load_episodes, save_episodes
@@ -78,6 +79,8 @@ class PointNavConfig:
     image_size: int = 128
     # learned mappers: auto (bf16 on native-bf16 CPUs) | fp32 | bf16
     precision: str = "auto"
+    # learned mappers: torch | onnxruntime | auto (the faster here, timed when the run starts)
+    backend: str = "torch"
     checkpoints: dict[str, str] = field(default_factory=dict)
     # a Habitat dataset path (DATA_PATH) instead of --split houses
     episodes: str = ""
@@ -168,6 +171,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--precision", default=d.precision, choices=("auto", "fp32", "bf16"),
                    help="learned mappers' inference: auto = bf16 only on a CPU with native bf16 "
                         "(avx512_bf16 / amx_bf16), else fp32")
+    p.add_argument("--backend", default=d.backend, choices=BACKENDS,
+                   help="learned mappers' engine: torch, onnxruntime (ONNX Runtime, fp32) or "
+                        "auto (the faster on this machine, timed per mapper at the start; the "
+                        "results record which ran)")
     p.add_argument("--checkpoint", action="append", default=[], metavar="NAME=PATH",
                    help="weights for a mapper or policy instead of the shipped ones, e.g. "
                         "indolayout=runs/indolayout/best.pt, local_policy=..., ppo=...")
@@ -226,7 +233,7 @@ def _config_from_args(a: argparse.Namespace, p: argparse.ArgumentParser) -> Poin
         pose_estimator="scan" if a.pose_correction else a.pose_estimator, sliding=a.sliding,
         nav=dict(_key_value(kv, p) for kv in a.nav),
         local_policies=a.local_policy or d.local_policies, ppo=PPO_AGENT in a.agent,
-        ppo_deterministic=a.ppo_deterministic, precision=a.precision,
+        ppo_deterministic=a.ppo_deterministic, precision=a.precision, backend=a.backend,
         checkpoints=dict(kv.split("=", 1) for kv in a.checkpoint), fresh=a.fresh)
     if a.weights != "v1":
         for m in mappers:
@@ -464,8 +471,13 @@ def _paired_section(cfg: PointNavConfig, agents: list[str], records: list[dict]
                     "episodes) of the SPL difference.\n")
 
 
-def _table_notes(cfg: PointNavConfig, episodes: list, records: list[dict], rows: list[dict]
-                 ) -> str:
+def _engines(backends: dict[str, str]) -> str:
+    """"indolayout onnxruntime, ans torch" (or "none" without a learned mapper)."""
+    return ", ".join(f"{m} {b}" for m, b in backends.items()) or "none"
+
+
+def _table_notes(cfg: PointNavConfig, episodes: list, records: list[dict], rows: list[dict],
+                 backends: dict[str, str]) -> str:
     """The notes under the PointNav table: the run's settings and how to read the columns."""
     overall = [r for r in rows if r["difficulty"] == "overall"]
     nav = f"; navigator overrides {cfg.nav}" if cfg.nav else ""
@@ -475,6 +487,7 @@ def _table_notes(cfg: PointNavConfig, episodes: list, records: list[dict], rows:
             f"on the plan; pose estimator {cfg.pose_estimator}; sliding "
             f"{'on' if cfg.sliding else 'off'}{nav}; learned mappers at "
             f"{resolve_precision(cfg.precision, 'cpu')} (--precision {cfg.precision}; "
+            f"engines: {_engines(backends)} from --backend {cfg.backend}; "
             f"{cpu_summary()}). Intervals: 95 % percentile bootstrap over episodes. Plans the "
             "map changed: share of the navigator's plans whose local goal differs from a plan "
             "on its collision marks alone; the mapper's share of the obstacle cells in the "
@@ -505,35 +518,51 @@ def write_report(cfg: PointNavConfig, agents: list[str], episodes: list,
                 ["difficulty", "agent", "success [95 % CI]", "SPL [95 % CI]", "SoftSPL",
                  "time (steps)", "collisions", "mapper ms/step", "plans the map changed",
                  "episodes", "errors"],
-                notes=_table_notes(cfg, episodes, all_records, rows) + paired_md,
+                notes=_table_notes(cfg, episodes, all_records, rows,
+                                   resolved.get("backends", {})) + paired_md,
                 extra={"paired": paired})
     write_html_report([out])
     return rows
 
 
-def _check_inputs(cfg: PointNavConfig) -> None:
-    """Fail fast on a bad mapper name, checkpoint or local policy."""
-    for m in cfg.mappers:
-        make_mapper(m, checkpoint=cfg.checkpoints.get(m))
+def _check_inputs(cfg: PointNavConfig) -> dict[str, str]:
+    """Fail fast on a bad mapper name, checkpoint or local policy; returns each learned
+    mapper's backend (``auto`` resolved by timing it at a worker's thread count)."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(max(1, (os.cpu_count() or 1) // max(cfg.workers, 1)))
+    try:
+        backends = {}
+        for m in cfg.mappers:
+            learned = m in LEARNED or m.endswith(".pt")
+            mapper = make_mapper(m, checkpoint=cfg.checkpoints.get(m),
+                                 **({"backend": cfg.backend} if learned else {}))
+            if learned:
+                backends[m] = mapper.backend
+    finally:
+        torch.set_num_threads(threads)
     for pol in cfg.local_policies:
         if pol not in LOCAL_POLICIES:
             raise ValueError(f"unknown local policy {pol!r}; valid: {', '.join(LOCAL_POLICIES)}")
+    return backends
 
 
 def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
     cfg = parse(argv)
     try:
-        _check_inputs(cfg)
+        backends = _check_inputs(cfg)
         episodes, scene_frame = episodes_for(cfg)
     except (ValueError, KeyError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     agents = agent_names(cfg)
-    spec = run_spec(cfg, agents, episodes, scene_frame)
+    spec = replace(run_spec(cfg, agents, episodes, scene_frame), backends=backends)
     fingerprints = {a: agent_fingerprint(a, spec) for a in agents}
     records = resumable_records(cfg, agents, fingerprints)
-    resolved = {**asdict(cfg), "navigator": asdict(navigator_config(spec.navigator))}
+    resolved = {**asdict(cfg), "navigator": asdict(navigator_config(spec.navigator)),
+                "backends": backends}
     write_json(Path(cfg.out) / "config.json", resolved)
     play(cfg, agents, episodes, spec, records, fingerprints)
     rows = write_report(cfg, agents, episodes, records, resolved)

@@ -71,6 +71,7 @@ class RunSpec:
     navigator: dict[str, Any] = field(default_factory=dict)  # NavigatorConfig overrides
     ppo_deterministic: bool = False                          # the PPO agent's argmax actions
     precision: str = "auto"                                  # learned mappers' autocast
+    backends: dict[str, str] = field(default_factory=dict)   # learned mapper -> engine
     scenes: str = ""  # fingerprint of the generated houses (world v2; "" for v1, kept stable)
 
 
@@ -142,6 +143,9 @@ def agent_fingerprint(name: str, spec: RunSpec) -> str:
             "seeding": SEEDING}
     if spec.scenes:  # a changed house generator must not reuse the old houses' records
         blob["scenes"] = spec.scenes
+    backend = spec.backends.get(parse_agent(name).mapper, "torch") if navigator else "torch"
+    if backend != "torch":  # torch's records keep the fingerprints they had before backends
+        blob["backend"] = backend
     text = json.dumps(blob, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -266,8 +270,9 @@ def build_agent(name: str, spec: RunSpec, env=None):
     agent = parse_agent(name)
     mapper_name = agent.mapper
     learned = mapper_name in LEARNED or mapper_name.endswith(".pt")
+    engine = {"precision": spec.precision, "backend": spec.backends.get(mapper_name, "torch")}
     mapper = TimedMapper(make_mapper(mapper_name, checkpoint=spec.checkpoints.get(mapper_name),
-                                     **({"precision": spec.precision} if learned else {})))
+                                     **(engine if learned else {})))
     local = None
     if agent.learned_local_policy:
         from agents.learned_policy import LearnedLocalPolicy

@@ -101,10 +101,15 @@ class DepthRGB(nn.Module):
         return self.disparity_to_depth(self.disparity(rgb).float())
 
     def forward(self, rgb: torch.Tensor) -> torch.Tensor:
+        return self.logits_from_depth(self.predict_depth(rgb)).to(rgb.device)
+
+    def logits_from_depth(self, depth: torch.Tensor) -> torch.Tensor:
+        """(B, 1, S, S) z-depth (m) -> (B, 3, 128, 128) one-hot logits of its projection
+        (on the CPU): the part of :meth:`forward` after the network."""
         c = self.config
-        depth = self.predict_depth(rgb).detach().cpu().numpy()[:, 0]
+        depth = depth.detach().cpu().numpy()[:, 0]
         classes = np.stack([visible_local_map(d, hfov_deg=c.hfov_deg,
                                               camera_height=c.camera_height,
                                               max_depth=c.project_max_depth) for d in depth])
         one_hot = F.one_hot(torch.from_numpy(classes.astype(np.int64)), 3).permute(0, 3, 1, 2)
-        return (one_hot.float() * ONE_HOT_LOGIT).to(rgb.device)
+        return one_hot.float() * ONE_HOT_LOGIT
