@@ -30,6 +30,7 @@ from indolayout.checkpoints import load_checkpoint
 from indolayout.data.dataset import IndoSceneDataset, dataset_hash
 from indolayout.evaluate import evaluate_model
 from indolayout.models import MODELS as MODEL_SPECS
+from indolayout.onnx_backend import load_network
 from indolayout.precision import resolve_precision
 from indolayout.weights import shipped_path
 from pointnav_env.hashing import file_sha256
@@ -68,7 +69,8 @@ def cached_eval(ckpt: Path, split: str, a: argparse.Namespace) -> dict[str, Any]
     sha = file_sha256(ckpt)[:16]
     data_sha = dataset_hash(IndoSceneDataset(a.data, split))
     key = f"{sha}_{split.replace('/', '-')}_{data_sha}_{a.max_samples or 'all'}" + (
-        "" if a.precision == "bf16" else f"_{a.precision}")  # bf16: the committed caches' key
+        "" if a.precision == "bf16" else f"_{a.precision}") + (  # bf16: the committed key
+        "" if a.backend == "torch" else f"_{a.backend}")
     cache = Path(a.out) / "cache" / f"{key}.json"
     if cache.exists():
         res = json.loads(cache.read_text())
@@ -76,11 +78,13 @@ def cached_eval(ckpt: Path, split: str, a: argparse.Namespace) -> dict[str, Any]
             return res
     model, blob = load_checkpoint(ckpt)
     ds = IndoSceneDataset(a.data, split, image_size=model.config.input_size)
+    network = (load_network(blob["class"], model, ckpt) if a.backend == "onnxruntime"
+               else None)
     res = evaluate_model(blob["class"], model, ds, max_samples=a.max_samples,
                          batch_size=a.batch_size, progress=True, bf16=a.precision == "bf16",
-                         desc=f"{blob['class']} {split}")
+                         desc=f"{blob['class']} {split}", network=network)
     res.update({"checkpoint": str(ckpt), "sha256_16": sha, "dataset_hash": data_sha,
-                "precision": a.precision,
+                "precision": "fp32" if network else a.precision, "backend": a.backend,
                 "model": blob["class"],
                 "split": split, "train_steps": blob["meta"].get("state", {}).get("step")})
     write_json(cache, res)
@@ -89,7 +93,7 @@ def cached_eval(ckpt: Path, split: str, a: argparse.Namespace) -> dict[str, Any]
 
 def _config(a: argparse.Namespace, **kw: Any) -> dict[str, Any]:
     return {"data": a.data, "max_samples": a.max_samples, "runs": a.runs,
-            "checkpoint": a.checkpoint, "precision": a.precision, **kw}
+            "checkpoint": a.checkpoint, "precision": a.precision, "backend": a.backend, **kw}
 
 
 def training_summary(ckpt: Path) -> dict[str, Any]:
@@ -242,6 +246,9 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--precision", default="bf16", choices=["bf16", "fp32", "auto"],
                    help="evaluation autocast: bf16 (every committed table), fp32, or auto (bf16 "
                         "only on a CPU with native bf16; emulated bf16 is many times slower)")
+    p.add_argument("--backend", default="torch", choices=["torch", "onnxruntime"],
+                   help="engine of the evaluations: torch, or onnxruntime (fp32: --precision "
+                        "does not apply)")
     p.add_argument("--sizes", default="128,512", help="timing input sizes")
     p.add_argument("--repeats", type=int, default=30, help="timing rounds")
     p.add_argument("--num", type=int, default=6, help="qualitative samples")

@@ -23,6 +23,7 @@ from indolayout.data.dataset import IndoSceneDataset
 from indolayout.inference import autocast, forward_logits, logits_to_classes, logits_to_probs
 from indolayout.metrics import AmodalAccuracy, LayoutMetrics, NearWallRecall
 from indolayout.objectives import model_inputs
+from indolayout.onnx_backend import OrtNetwork, ort_logits
 
 
 def spread_subset(n: int, max_samples: int | None) -> list[int]:
@@ -37,13 +38,15 @@ def spread_subset(n: int, max_samples: int | None) -> list[int]:
 def evaluate_model(name: str, model: nn.Module, dataset: IndoSceneDataset, *,
                    target: str = "layout", batch_size: int = 32, max_samples: int | None = None,
                    bf16: bool = True, workers: int = 0, progress: bool = False,
-                   desc: str = "eval") -> dict[str, Any]:
+                   desc: str = "eval", network: OrtNetwork | None = None) -> dict[str, Any]:
     """Metrics of ``model`` (a ``MODELS`` name) on ``dataset``.
 
     Returns ``{"metrics": LayoutMetrics.compute() and NearWallRecall.compute() against
     batch[target], "calibration": the expected calibration error of the occupied and free
     probabilities (:class:`~indolayout.calibration.Calibration`), "amodal":
-    AmodalAccuracy.compute() (only for target "layout")}``; values in [0, 1]."""
+    AmodalAccuracy.compute() (only for target "layout")}``; values in [0, 1]. ``network``: the
+    model's ONNX Runtime session (:func:`indolayout.onnx_backend.load_network`) runs the
+    network instead of PyTorch (fp32; ``bf16`` is then ignored)."""
     if len(dataset) == 0:
         raise ValueError("the evaluation dataset is empty")
     was_training = model.training
@@ -55,8 +58,11 @@ def evaluate_model(name: str, model: nn.Module, dataset: IndoSceneDataset, *,
     calibration = Calibration()
     for batch in tqdm(loader, desc=desc, disable=not progress, leave=False):
         rgb, proj = model_inputs(name, batch, device)
-        with autocast(device, bf16):
-            logits = forward_logits(name, model, rgb, proj)
+        if network is not None:  # ONNX Runtime, fp32 (bf16 does not apply)
+            logits = ort_logits(name, model, network, rgb, proj)
+        else:
+            with autocast(device, bf16):
+                logits = forward_logits(name, model, rgb, proj)
         probs = logits_to_probs(name, logits).cpu().numpy()
         pred = logits_to_classes(name, logits).cpu().numpy()
         truth = batch[target].numpy()

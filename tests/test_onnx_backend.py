@@ -84,3 +84,18 @@ def test_pointnav_records_equal_between_backends(tmp_path):
         config = json.loads((out / "config.json").read_text())
         assert config["backends"] == {"indolayout": backend}
     assert len(recs["torch"]) == 3 and recs["torch"] == recs["onnxruntime"]
+
+
+def test_evaluation_with_onnxruntime_gives_torch_fp32_metrics(toy_layout_root):
+    from indolayout.data.dataset import IndoSceneDataset
+    from indolayout.evaluate import evaluate_model
+    from indolayout.onnx_backend import load_network
+    from indolayout.weights import resolve_checkpoint, weights_file
+
+    model, _ = resolve_checkpoint("indolayout")
+    ds = IndoSceneDataset(toy_layout_root, "main/val")
+    ref = evaluate_model("indolayout", model, ds, bf16=False)
+    ort = evaluate_model("indolayout", model, ds, bf16=False,
+                         network=load_network("indolayout", model, weights_file("indolayout")))
+    for key, value in ref["metrics"].items():
+        assert ort["metrics"][key] == pytest.approx(value, abs=1e-4), key
