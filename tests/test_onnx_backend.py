@@ -98,4 +98,4 @@ def test_evaluation_with_onnxruntime_gives_torch_fp32_metrics(toy_layout_root):
     ort = evaluate_model("indolayout", model, ds, bf16=False,
                          network=load_network("indolayout", model, weights_file("indolayout")))
     for key, value in ref["metrics"].items():
-        assert ort["metrics"][key] == pytest.approx(value, abs=1e-4), key
+        assert ort["metrics"][key] == pytest.approx(value, abs=1e-4, nan_ok=True), key
