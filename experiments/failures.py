@@ -8,7 +8,8 @@ first model's worst frames by occupied IoU.
 
 Per model: the share of frames with each kind (and the mean count per frame), on all frames
 and on the model's worst ``--worst`` share of frames by occupied IoU. Writes
-``failures.json`` (per-frame counts, config, code version, machine), ``failures.md`` and
+``failures.json`` (per model, each kind's count and the occupied IoU of every frame, in the
+order of ``frames``; config, code version, machine), ``failures.md`` and
 ``failures.png`` under ``--out``.
 """
 
@@ -65,7 +66,7 @@ def kind_rates(errors: list[Any], frames: np.ndarray) -> dict[str, dict[str, flo
 def run(cfg: FailuresConfig) -> dict[str, Any]:
     from indolayout.data.dataset import IndoSceneDataset
     from indolayout.evaluate import spread_subset
-    from indolayout.failures import frame_errors
+    from indolayout.failures import KINDS, frame_errors
     from indolayout.weights import resolve_checkpoint
 
     torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
@@ -82,7 +83,8 @@ def run(cfg: FailuresConfig) -> dict[str, Any]:
         rows[name] = {"all": kind_rates(errors, np.arange(len(idx))),
                       "worst": kind_rates(errors, worst),
                       "worst_iou_max": float(iou[worst].max())}
-        per_frame[name] = [asdict(e) for e in errors]
+        per_frame[name] = {k: [getattr(e, k) for e in errors] for k in KINDS}
+        per_frame[name]["iou_occupied"] = [round(e.iou_occupied, 5) for e in errors]
         first = first or (name, pred, errors, worst)
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -72,5 +72,5 @@ def draw(drawn: dict[str, Any], models: tuple[str, ...], count: int, path: Path)
         for ax in ax_row:
             ax.set_axis_off()
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=72)
     plt.close(fig)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 from pointnav_env.conventions import FREE, OCCUPIED
 
@@ -63,7 +64,9 @@ def test_failures_command_counts_every_frame_of_every_model(toy_layout_root, tmp
                  "--worst", "0.3", "--figure-frames", "2", "--out", str(out)]) == 0
     res = json.loads((out / "failures.json").read_text())
     assert set(res["rows"]) == {"indolayout", "ans", "occant"}
-    assert all(len(v) == 10 for v in res["per_frame"].values())
-    ious = sorted(f["iou_occupied"] for f in res["per_frame"]["indolayout"])
-    assert res["rows"]["indolayout"]["worst_iou_max"] == ious[2]   # 3 worst of 10
+    assert all(len(v) == 10 for per in res["per_frame"].values() for v in per.values())
+    ious = sorted(res["per_frame"]["indolayout"]["iou_occupied"])
+    assert res["rows"]["indolayout"]["worst_iou_max"] == pytest.approx(ious[2], abs=1e-5)
+    merged = np.array(res["per_frame"]["ans"]["merged"])
+    assert res["rows"]["ans"]["all"]["merged"]["share"] == pytest.approx((merged > 0).mean())
     assert (out / "failures.png").stat().st_size > 1000
