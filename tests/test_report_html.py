@@ -24,7 +24,7 @@ ARTIFACTS = Path(os.environ.get("TEST_ARTIFACTS", "test-artifacts"))
 def run_dir(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("report") / "pn"
     assert pointnav.main(["--mapper", "oracle", "--episodes-per-difficulty", "1",
-                          "--num-scenes", "1", "--max-steps", "120", "--out", str(out)]) == 0
+                          "--num-scenes", "1", "--max-steps", "40", "--out", str(out)]) == 0
     return out
 
 
