@@ -7,7 +7,8 @@ one run, at batch 1 through the ``Mapper`` interface (RGB uint8 in, probabilitie
 Engines: ``torch fp32``, ``torch bf16`` (only where the CPU has native bf16; skipped with the
 reason otherwise), ``onnxruntime fp32`` (:mod:`indolayout.onnx_backend`) and ``onnxruntime
 int8 dynamic`` (the fp32 export through ONNX Runtime's ``quantize_dynamic``, weights int8,
-activations quantised on the fly; speed only, its accuracy is not measured here). Every mapper
+activations quantised on the fly; speed only: ``experiments.int8_onnx`` measures accuracy and
+static int8). Every mapper
 and engine takes its turn within each round (a slow phase of a shared machine hits them
 alike); the median of each round's mean, and its speed-up over torch fp32 in the same run.
 Also Table 6.4's ratio: IndoLayout's frames per second over OccAnt RGB's, per engine. The CPU's
@@ -33,22 +34,11 @@ ENGINES = ("torch fp32", "torch bf16", "onnxruntime fp32", "onnxruntime int8 dyn
 MAPPERS = ("indolayout", "ans", "occant", "occant_rgbd", "depth_rgb")
 
 
-def int8_dynamic(fp32_path: Path) -> Path:
-    """The dynamically quantised copy of an exported network (made once, beside it)."""
-    from onnxruntime.quantization import QuantType, quantize_dynamic
-
-    out = fp32_path.with_name(fp32_path.stem + "-int8dyn.onnx")
-    if not out.is_file():
-        tmp = out.with_suffix(".tmp.onnx")
-        quantize_dynamic(str(fp32_path), str(tmp), weight_type=QuantType.QInt8)
-        tmp.replace(out)
-    return out
-
-
 def engine(name: str, kind: str) -> Callable[[dict[str, np.ndarray]], np.ndarray] | str:
     """A mapper's ``predict`` with engine ``kind``, or the reason it cannot run here."""
     from agents.mappers import make_mapper
     from indolayout.onnx_backend import OrtNetwork
+    from indolayout.onnx_int8 import quantized
     from indolayout.precision import cpu_has_native_bf16
 
     if kind == "torch fp32":
@@ -59,7 +49,7 @@ def engine(name: str, kind: str) -> Callable[[dict[str, np.ndarray]], np.ndarray
         return make_mapper(name, precision="bf16").predict
     mapper = make_mapper(name, backend="onnxruntime")
     if kind == "onnxruntime int8 dynamic":
-        mapper.network = OrtNetwork(int8_dynamic(mapper.network.path))
+        mapper.network = OrtNetwork(quantized(mapper.network.path, "dynamic"))
     return mapper.predict
 
 
