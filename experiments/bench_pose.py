@@ -38,6 +38,7 @@ from agents.depth_odometry import DepthOdometryConfig
 from agents.mappers import one_hot
 from agents.pose_estimation import POSE_ESTIMATORS, PoseEstimator
 from pointnav_env import se2
+from pointnav_env.png import write_figure
 from pointnav_env.provenance import provenance, write_json
 
 # the navigator's pose sources, with the raw sensor ("none") named "odometry"
@@ -184,7 +185,7 @@ def plot(runs: list[dict[str, Any]], names: tuple[str, ...], path: Path) -> None
     axes[1].set_title("heading drift")
     axes[0].legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    write_figure(fig, path, dpi=110)
     plt.close(fig)
 
 

@@ -24,6 +24,7 @@ from experiments.report import write_table
 from indolayout.depth.metrics import METRICS
 from indolayout.depth.pairs import DepthFrames
 from indolayout.depth.train import evaluate_depth
+from pointnav_env.png import write_figure
 
 THESIS_ROWS = [
     {"model": "P^2 Net, thesis (its simulator data)", "split": "thesis", "scaling": "-",
@@ -86,7 +87,7 @@ def examples_png(models: dict[str, torch.nn.Module], frames: DepthFrames, path: 
     fig.suptitle(f"depth from one RGB frame (colour: 0-{max_depth:g} m)", fontsize=9)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
+    write_figure(fig, path, dpi=90)
     plt.close(fig)
     return path
 

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from pointnav_env.conventions import OCCUPIED
+from pointnav_env.png import write_figure
 
 
 def error_image(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
@@ -47,5 +48,5 @@ def draw(ds: Any, idx: list[int], truth: np.ndarray, pred: np.ndarray, errors: l
         for ax in ax_row:
             ax.set_axis_off()
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    write_figure(fig, path, dpi=90)
     plt.close(fig)

@@ -21,6 +21,7 @@ from indolayout.data.stats import colourize
 from indolayout.evaluate import spread_subset
 from indolayout.inference import autocast, forward_logits, predict, projection_from_classes
 from indolayout.models import build_model, get_spec
+from pointnav_env.png import write_figure
 
 
 def _params(model: torch.nn.Module) -> int:
@@ -89,6 +90,6 @@ def qualitative_grid(checkpoints: dict[str, Path], data: str, split: str, path: 
                 ax.set_title(title, fontsize=8)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    write_figure(fig, path, dpi=110)
     plt.close(fig)
     return path

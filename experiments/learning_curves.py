@@ -15,6 +15,7 @@ import csv
 from pathlib import Path
 from typing import Any
 
+from pointnav_env.png import write_figure
 from pointnav_env.provenance import provenance, write_json
 
 
@@ -63,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     fig.tight_layout()
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out.with_suffix(".png"))
+    write_figure(fig, out.with_suffix(".png"))
     write_json(out.with_suffix(".json"), {"curves": curves, **provenance({"runs": a.run})})
     for c in curves:
         print(f"{c['run']}: {len(c['steps'])} validations, last {c['miou'][-1]:.1f} mIoU at "

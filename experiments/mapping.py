@@ -36,6 +36,7 @@ from experiments.report import write_table
 from indolayout.data.dataset import IndoSceneDataset
 from indolayout.metrics import LayoutMetrics
 from pointnav_env.conventions import FREE, OCCUPIED, UNKNOWN
+from pointnav_env.png import write_image
 from pointnav_env.sensors import pose_in_start_frame
 
 COLOURS = {"unknown": (200, 200, 200), "occupied": (50, 50, 50), "free": (245, 245, 240)}
@@ -145,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
                          **map_scores(pred, truth)})
             img = picture(pred, truth, traj, grid)
             Path(a.out).mkdir(parents=True, exist_ok=True)
-            cv2.imwrite(str(Path(a.out) / f"{house.name}_{name}.png"), img[..., ::-1])
+            write_image(img, Path(a.out) / f"{house.name}_{name}.png")
     for name in mappers:
         mine = [r for r in rows if r["mapper"] == name]
         rows.append({"house": "mean", "mapper": name, "frames": sum(r["frames"] for r in mine),

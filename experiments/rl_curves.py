@@ -13,6 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from pointnav_env.png import write_figure
 from pointnav_env.provenance import provenance, write_json
 
 TAGS = ("rollout/ep_rew_mean", "rollout/ep_len_mean", "time/fps")
@@ -57,7 +58,7 @@ def plot(curves: dict[str, dict[str, list[tuple[int, float]]]], path: Path) -> N
         axes[-1][j].set_xlabel("env steps")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    write_figure(fig, path, dpi=110)
     plt.close(fig)
 
 

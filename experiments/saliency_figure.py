@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from pointnav_env.conventions import FREE, OCCUPIED
+from pointnav_env.png import write_figure
 
 
 def pick_frames(drawn: dict[str, Any], count: int) -> list[int]:
@@ -72,5 +73,5 @@ def draw(drawn: dict[str, Any], models: tuple[str, ...], count: int, path: Path)
         for ax in ax_row:
             ax.set_axis_off()
     fig.tight_layout()
-    fig.savefig(path, dpi=72)
+    write_figure(fig, path, dpi=72)
     plt.close(fig)

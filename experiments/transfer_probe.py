@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from pointnav_env.png import write_figure
 from pointnav_env.provenance import provenance, write_atomic, write_json
 
 SENSORS = ("rgb", "depth", "local_map")
@@ -139,7 +140,7 @@ def picture(examples: dict, cfg: ProbeConfig, path: Path) -> None:
         for ax in row:
             ax.set_axis_off()
     fig.tight_layout()
-    fig.savefig(path, dpi=80)
+    write_figure(fig, path, dpi=80)
     plt.close(fig)
 
 

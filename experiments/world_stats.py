@@ -28,6 +28,7 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
+from pointnav_env.png import write_figure
 from pointnav_env.provenance import provenance, write_atomic, write_json
 
 FLOOR_STANDING = ("wall", "floor", "ceiling", "door_frame", "window", "rug")
@@ -172,7 +173,7 @@ def picture(bundles: dict[str, object], cfg: WorldStatsConfig, path: Path) -> No
         for ax in row:
             ax.set_axis_off()
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    write_figure(fig, path, dpi=90)
     plt.close(fig)
 
 

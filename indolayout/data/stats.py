@@ -26,6 +26,7 @@ from pointnav_env.hashing import file_sha256
 from pointnav_env.provenance import write_atomic
 
 from .dataset import IndoSceneDataset, find_split_folders
+from pointnav_env.png import write_figure
 
 LABEL_COLOURS: dict[int, tuple[int, int, int]] = {
     UNKNOWN: (64, 64, 64),      # dark grey
@@ -137,7 +138,6 @@ def sample_grid(dataset: IndoSceneDataset, path: str | Path, num: int = 6,
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
+    out = write_figure(fig, path, dpi=100)
     plt.close(fig)
-    return write_atomic(path, buf.getvalue())
+    return out
