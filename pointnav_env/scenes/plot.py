@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from pointnav_env.navmap import NavMap
+from pointnav_env.png import write_figure
 from pointnav_env.scenes.scene import Scene
 
 ROOM_COLORS = {
@@ -93,6 +94,6 @@ def plot_scene(scene: Scene, navmap: NavMap, out: str | Path, views: int = 4,
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
+    write_figure(fig, out, dpi=110)
     plt.close(fig)
     return out
