@@ -1,7 +1,7 @@
 """Benchmark of PointNav evaluation throughput: agent steps per second with 1 and 2 workers.
 
-``python -m experiments.bench_pointnav [--mapper indolayout] [--episodes 16] [--out
-results/bench_pointnav.json]``
+``python -m experiments.bench_pointnav [--mapper indolayout] [--episodes 16]
+[--backend torch|onnxruntime] [--out results/bench_pointnav.json]``
 
 Runs the same episodes (the main job's shipped val episodes, the first ``--episodes`` of
 them) with the navigator and ``--mapper`` through :func:`experiments.pointnav_runner.run_tasks`
@@ -49,6 +49,7 @@ class PointNavBenchConfig:
     settings: tuple[str, ...] = tuple(SETTINGS)
     max_steps: int = 60
     out: str = "results/bench_pointnav.json"
+    backend: str = "torch"  # the learned mapper's engine (torch | onnxruntime)
 
 
 def busy_cpu_seconds() -> float | None:
@@ -67,7 +68,7 @@ def measure(cfg: PointNavBenchConfig, setting: str, episodes: list) -> dict[str,
     cores kept busy meanwhile."""
     workers, threads, pooled = SETTINGS[setting]
     env_kwargs = {"split": "val", "episodes": episodes, "sensors": sensors_for([cfg.mapper])}
-    spec = RunSpec(env_kwargs, {}, 0, cfg.max_steps)
+    spec = RunSpec(env_kwargs, {}, 0, cfg.max_steps, backends={cfg.mapper: cfg.backend})
     # one warm-up episode per worker (numba, GL and model start-up), not timed
     warm = [(cfg.mapper, e.to_dict(), False) for e in episodes[:workers]]
     timed = [(cfg.mapper, e.to_dict(), False) for e in episodes]
@@ -96,8 +97,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=d.episodes, help="timed episodes per setting")
     p.add_argument("--max-steps", type=int, default=d.max_steps, help="steps per episode at most")
     p.add_argument("--out", default=d.out)
+    p.add_argument("--backend", default=d.backend, choices=("torch", "onnxruntime"),
+                   help="the learned mapper's engine")
     a = p.parse_args(argv)
-    cfg = PointNavBenchConfig(a.mapper, a.episodes, d.settings, a.max_steps, a.out)
+    cfg = PointNavBenchConfig(a.mapper, a.episodes, d.settings, a.max_steps, a.out, a.backend)
     eps = load_episodes(shipped_episode_file("val", 10, 4, 0))
     eps = (eps * (1 + (cfg.episodes + 2) // len(eps)))[:cfg.episodes + 2]
     eps = [replace(e, episode_id=str(i)) for i, e in enumerate(eps)]
