@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from PIL import Image
 
 from indolayout.checkpoints import CheckpointError, load_checkpoint
 from indolayout.inference import check_rgb, logits_to_classes, logits_to_probs, predict
@@ -218,7 +219,8 @@ def test_table_commands_smoke(runs, toy_layout_root, tmp_path):
     assert row["iou_mean"] == pytest.approx(again["metrics"]["iou_mean"], abs=2e-3)
     timing = json.loads((out / "timing.json").read_text())["rows"]
     assert {r["model"] for r in timing} == set(LAYOUT_MODELS)
-    assert (out / "qualitative.png").stat().st_size > 10_000
+    colours = Image.open(out / "qualitative.png").convert("RGB").getcolors(1 << 20)
+    assert colours is None or len(colours) >= 32  # a drawn figure, not a blank
     assert len(list((out / "cache").glob("*.json"))) == 4 * 5 + 4  # models x splits + ablation
     assert layout_tables.main(["--table", "comparison", *args[:-6], "--runs",
                                str(tmp_path / "none")]) == 2

@@ -8,6 +8,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from PIL import Image
 
 from experiments.world_stats import clearance_field, narrowest_passage
 from pointnav_env.conventions import GridSpec
@@ -47,7 +48,8 @@ def test_world_stats_end_to_end(tmp_path):
     assert v2["obstacles_per_10m2"] > v1["obstacles_per_10m2"]  # clutter, leaves, corners
     ids = {r["scene_id"] for r in doc["rows"]["v2"]["houses"]}
     assert ids == {"house_v2/0", "house_v2/1"}
-    assert (tmp_path / "worlds.png").stat().st_size > 10_000
+    colours = Image.open(tmp_path / "worlds.png").convert("RGB").getcolors(1 << 20)
+    assert colours is None or len(colours) >= 32  # a drawn figure, not a blank
     assert "code_version" in doc["provenance"]
 
 
