@@ -59,8 +59,8 @@ def frames(n: int) -> list[dict[str, np.ndarray]]:
              "depth": rng.uniform(0.3, 5.0, (128, 128)).astype(np.float32)} for _ in range(n)]
 
 
-def time_round(run: Callable, obs: list[dict[str, np.ndarray]]) -> float:
-    """Mean ms per frame over ``obs`` (after one warm-up frame)."""
+def time_round(run: Callable, obs: list[Any]) -> float:
+    """Mean ms per call of ``run`` over the inputs ``obs`` (after one warm-up call)."""
     run(obs[0])
     t0 = time.perf_counter()
     for o in obs:

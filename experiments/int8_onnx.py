@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import time
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +25,7 @@ import torch
 from torch.utils.data import Subset
 from tqdm import tqdm
 
+from experiments.bench_inference import time_round
 from indolayout.onnx_int8 import CALIBRATIONS
 from pointnav_env.provenance import provenance, write_atomic, write_json
 
@@ -85,11 +85,7 @@ def speed(nets: dict[str, Any], size: int, frames: int, rounds: int, projection:
     times: dict[str, list[float]] = {v: [] for v in nets}
     for _ in range(rounds):
         for v, net in nets.items():
-            net.run(rgb[0], proj)
-            t0 = time.perf_counter()
-            for x in rgb:
-                net.run(x, proj)
-            times[v].append(1000 * (time.perf_counter() - t0) / frames)
+            times[v].append(time_round(lambda x, net=net: net.run(x, proj), rgb))
     return {v: statistics.median(t) for v, t in times.items()}
 
 

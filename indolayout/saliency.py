@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 import torch.nn.functional as F
+from scipy import ndimage
 from torch import nn
 
 from indolayout.inference import logits_to_classes, logits_to_probs
@@ -133,18 +134,11 @@ def surfaces(depth: np.ndarray, layout: np.ndarray) -> Surfaces:
         row, col, height, hit = pixel_cells(d, size=n)
         inside = hit & (row >= 0) & (row < n) & (col >= 0) & (col < n)
         r, c = np.clip(row, 0, n - 1), np.clip(col, 0, n - 1)
-        occ_near = _dilate(lab == OCCUPIED)
+        occ_near = ndimage.binary_dilation(lab == OCCUPIED, structure=np.ones((3, 3), bool))
         occupied = inside & (height <= OBSTACLE_MAX_HEIGHT) & occ_near[r, c]
         occ_masks.append(occupied)
         floor_masks.append(inside & ~occupied & (height < FLOOR_MAX_HEIGHT) & (lab[r, c] == FREE))
     return Surfaces(np.stack(occ_masks), np.stack(floor_masks))
-
-
-def _dilate(mask: np.ndarray) -> np.ndarray:
-    """A boolean (n, n) mask grown by one cell in the 8-neighbourhood."""
-    p = np.pad(mask, 1)
-    n0, n1 = mask.shape
-    return np.any([p[i:i + n0, j:j + n1] for i in range(3) for j in range(3)], axis=0)
 
 
 def focus_ratio(cam: np.ndarray, surface: np.ndarray) -> np.ndarray:
