@@ -15,6 +15,7 @@ from __future__ import annotations
 import atexit
 import math
 import os
+import weakref
 from typing import Any
 
 import numpy as np
@@ -210,6 +211,22 @@ def _in_view(boxes: np.ndarray, x: float, y: float, yaw: float, half_fov: float)
     return inside | (within_left & within_right)
 
 
+_OPEN_RENDERERS: weakref.WeakSet = weakref.WeakSet()  # Renderers not yet closed
+
+
+def gl_resources() -> dict[str, int]:
+    """What this process holds in OpenGL now: ``contexts`` (0 or 1, the shared offscreen
+    renderer), ``renderers_open`` (:class:`Renderer` objects alive and not closed), and the
+    meshes and textures resident in the context (``gl_meshes``, ``gl_textures``; pyrender
+    frees those of a scene no longer drawn at the next frame). For leak checks
+    (``experiments.soak``)."""
+    gl = _SharedGL.renderer
+    inner = getattr(gl, "_renderer", None)
+    return {"contexts": int(gl is not None), "renderers_open": len(_OPEN_RENDERERS),
+            "gl_meshes": len(getattr(inner, "_meshes", ())),
+            "gl_textures": len(getattr(inner, "_mesh_textures", ()))}
+
+
 class Renderer:
     """Renders one :class:`Scene` (switch with :meth:`set_scene`) from agent poses.
 
@@ -241,6 +258,7 @@ class Renderer:
         self._chunks: list[tuple[Any, np.ndarray]] = []
         self._chunk_boxes = np.zeros((0, 2, 2))
         self._closed = False
+        _OPEN_RENDERERS.add(self)
         if scene is not None:
             self.set_scene(scene)
 
@@ -303,8 +321,14 @@ class Renderer:
         until the process exits (see the module docstring)."""
         self._scene, self._pr, self._cam_node = None, None, None
         self._closed = True
+        _OPEN_RENDERERS.discard(self)
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_pr"], state["_cam_node"], state["_chunks"] = None, None, []  # GL objects
         return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if not self._closed:
+            _OPEN_RENDERERS.add(self)
