@@ -192,6 +192,7 @@ class BundleCache:
         self.files = files or SceneFileOptions()
         self._items: OrderedDict[tuple[str, int], SceneBundle] = OrderedDict()
         self._last_scene: tuple[str, Scene] | None = None
+        self.evictions = 0  # bundles dropped to make room, since construction
 
     def scene(self, scene_id: str) -> Scene:
         """The scene itself (loaded once while it is the latest one asked for, or taken
@@ -233,6 +234,7 @@ class BundleCache:
         self._items.move_to_end(key)
         while len(self._items) > self.capacity:
             self._items.popitem(last=False)
+            self.evictions += 1
 
     def clear(self) -> None:
         self._items.clear()

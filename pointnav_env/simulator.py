@@ -22,6 +22,7 @@ from pointnav_env.conventions import (
     TURN_ANGLE_DEG,
     wrap_angle,
 )
+from pointnav_env.memory import release_freed_memory
 from pointnav_env.render import Renderer
 from pointnav_env.scene_sets import BundleCache, SceneBundle, SceneFileOptions, bundle_from_scene
 
@@ -138,11 +139,14 @@ class Simulator:
         """Switch to ``scene_id``'s storey at height ``z`` (m; default its main floor),
         built once and cached. Raises :class:`~pointnav_env.storeys.StoreyError` when no
         storey's floor is at ``z``."""
+        evictions = self._cache.evictions
         bundle = self._cache.get(scene_id, z)
         if bundle is not self._bundle:
             self._bundle, self.scene_id, self._storey_z = bundle, scene_id, z
             self.renderer.set_scene(bundle.scene)  # the same Scene for every storey: no upload
             self._frame = None
+        if self._cache.evictions > evictions:  # a bundle was dropped: its memory is free
+            release_freed_memory()
         return bundle
 
     def add_scene(self, scene_id: str, scene) -> SceneBundle:

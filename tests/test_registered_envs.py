@@ -4,8 +4,11 @@ registered env without an entry in ``FAST_KWARGS`` fails here, so none is left o
 
 from __future__ import annotations
 
+import hashlib
+import multiprocessing as mp
 import pickle
 import warnings
+from concurrent.futures import ProcessPoolExecutor
 
 import gymnasium as gym
 import numpy as np
@@ -27,19 +30,50 @@ def test_every_registered_env_is_covered():
     assert set(OURS) == set(FAST_KWARGS)
 
 
-def _rollout(env, seed: int, steps: int = 12):
-    obs, _ = env.reset(seed=seed)
+DETERMINISM_STEPS = 200
+
+
+def _rollout(env, seed: int, steps: int = 12) -> list[dict]:
+    """Per step: the observation, reward and info of ``steps`` seeded random actions (the
+    env's own episode ends are followed by a reset); the first entry is the reset's."""
+    obs, info = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
-    out = [obs]
+    out = [{**obs, **_info_arrays(info)}]
     for _ in range(steps):
         action = int(rng.integers(1, env.action_space.n)) if env.action_space.n == 4 else \
             int(rng.integers(env.action_space.n))
-        obs, reward, term, trunc, _ = env.step(action)
-        out.append({**obs, "_reward": np.float64(reward)})
+        obs, reward, term, trunc, info = env.step(action)
+        out.append({**obs, "_reward": np.float64(reward), **_info_arrays(info)})
         if term or trunc:
-            obs, _ = env.reset()
-            out.append(obs)
+            obs, info = env.reset()
+            out.append({**obs, **_info_arrays(info)})
     return out
+
+
+def _info_arrays(info: dict) -> dict[str, np.ndarray]:
+    return {f"_info/{k}": np.asarray(v) for k, v in info.items()}
+
+
+def _digest(rollout: list[dict]) -> str:
+    """sha256 over every key, dtype, shape and byte of a rollout."""
+    h = hashlib.sha256()
+    for step in rollout:
+        for k in sorted(step):
+            a = np.ascontiguousarray(step[k])
+            h.update(f"{k}|{a.dtype}|{a.shape}|".encode())
+            h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _rollout_digest(env_id: str, seed: int) -> str:
+    """In a fresh process: the digest of a seeded rollout of ``env_id``."""
+    import pointnav_env  # noqa: F401 - registers the envs (a spawned process starts bare)
+
+    env = gym.make(env_id, **FAST_KWARGS[env_id])
+    try:
+        return _digest(_rollout(env, seed, DETERMINISM_STEPS))
+    finally:
+        env.close()
 
 
 def _same(a, b):
@@ -72,11 +106,16 @@ def test_env_checkers(env_id):
 
 
 @pytest.mark.parametrize("env_id", OURS)
-def test_seeded_determinism_and_seed_sensitivity(env_id):
+def test_seeded_determinism_in_one_and_across_processes(env_id):
+    """Same seed: identical observations, rewards and infos for 200 steps, from two envs
+    in this process and from one in a freshly spawned process; another seed differs."""
     envs = [gym.make(env_id, **FAST_KWARGS[env_id]) for _ in range(2)]
-    a, b = _rollout(envs[0], 5), _rollout(envs[1], 5)
-    _same(a, b)
-    c = _rollout(envs[0], 6)
+    with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as pool:
+        other = pool.submit(_rollout_digest, env_id, 5)
+        a, b = (_rollout(e, 5, DETERMINISM_STEPS) for e in envs)
+        _same(a, b)
+        assert other.result(timeout=600) == _digest(a)
+    c = _rollout(envs[0], 6, 12)
     assert any(
         not np.array_equal(x[k], y[k]) for x, y in zip(a, c, strict=False) for k in x if k in y
     )
