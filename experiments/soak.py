@@ -15,8 +15,9 @@ excluded for random actions; the agent's episode after the random one in the sam
 
 It writes ``soak.json`` (every sample, the checks, provenance) and ``soak.png``, and exits 1
 when a check fails: resident memory more than ``--rss-limit`` (10 %) above its level after
-the ``--warmup-rounds``; either agent's steps/s (mean of the last two rounds) more than
-``--rate-limit`` (20 %) below its first two rounds after warm-up; more open file descriptors,
+the ``--warmup-rounds``; either agent's steps/s (median of the last third of the rounds after
+warm-up) more than ``--rate-limit`` (20 %) below its first third's (medians: a round's rate
+varies by about 10 % on this 2-core machine with identical work); more open file descriptors,
 GL meshes or GL textures at the end than after warm-up; more than one GL context or open
 renderer.
 """
@@ -44,8 +45,8 @@ RANDOM = "random"
 @dataclass
 class SoakConfig:
     houses: int = 8
-    rounds: int = 10
-    warmup_rounds: int = 1
+    rounds: int = 12
+    warmup_rounds: int = 2
     max_steps: int = 100
     split: str = "train"
     world: str = "v1"
@@ -89,6 +90,7 @@ def play_round(env, agent, episodes: list, cfg: SoakConfig) -> dict[str, float]:
 
     steps = {RANDOM: 0, cfg.mapper: 0}
     seconds = {RANDOM: 0.0, cfg.mapper: 0.0}
+    mapper_ms = []
     t_round = time.perf_counter()
     for ep in episodes:
         n, s = random_episode(env, ep, episode_seed(cfg.seed, ep), cfg.max_steps)
@@ -98,14 +100,16 @@ def play_round(env, agent, episodes: list, cfg: SoakConfig) -> dict[str, float]:
         rec = run_episode(env, agent, ep, cfg.max_steps, seed=cfg.seed)
         seconds[cfg.mapper] += time.perf_counter() - t0
         steps[cfg.mapper] += int(rec["steps"])
+        mapper_ms.append(rec.get("mapper_ms_median", math.nan))
     wall = time.perf_counter() - t_round
     return {**{f"steps_per_s/{k}": steps[k] / seconds[k] for k in steps},
+            "mapper_ms_median": float(np.nanmedian(mapper_ms)),
             "round_seconds": wall, "reset_seconds": wall - sum(seconds.values()),
             "episodes": 2 * len(episodes)}
 
 
-def _mean(rows: list[dict], key: str) -> float:
-    return float(np.mean([r[key] for r in rows]))
+def _median(rows: list[dict], key: str) -> float:
+    return float(np.median([r[key] for r in rows]))
 
 
 def checks(samples: list[dict], cfg: SoakConfig) -> dict[str, dict[str, Any]]:
@@ -113,13 +117,14 @@ def checks(samples: list[dict], cfg: SoakConfig) -> dict[str, dict[str, Any]]:
     is before the first round; sample k after round k)."""
     base, last = samples[cfg.warmup_rounds], samples[-1]
     measured = samples[cfg.warmup_rounds + 1:]
-    head, tail = measured[:2], measured[-2:]
+    third = max(1, len(measured) // 3)
+    head, tail = measured[:third], measured[-third:]
     out: dict[str, dict[str, Any]] = {}
     growth = last["rss_mb"] / base["rss_mb"] - 1
     out["rss_growth"] = {"value": growth, "limit": cfg.rss_limit, "ok": growth <= cfg.rss_limit}
     for agent in (RANDOM, cfg.mapper):
         key = f"steps_per_s/{agent}"
-        drop = 1 - _mean(tail, key) / _mean(head, key)
+        drop = 1 - _median(tail, key) / _median(head, key)
         out[f"rate_drop/{agent}"] = {"value": drop, "limit": cfg.rate_limit,
                                      "ok": drop <= cfg.rate_limit}
     for key in ("fds", "gl_meshes", "gl_textures"):
@@ -140,10 +145,17 @@ def plot(samples: list[dict], cfg: SoakConfig, path: Path) -> Path:
 
     from pointnav_env.png import write_figure
 
+    samples = [dict(s) for s in samples]  # (relative rates are added to copies)
     x = np.cumsum([s.get("episodes", 0) for s in samples])
     fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True)
+    first = samples[cfg.warmup_rounds + 1]
+    for s in samples[1:]:
+        for agent in (RANDOM, cfg.mapper):
+            s[f"relative/{agent} ({first[f'steps_per_s/{agent}']:.0f}/s)"] = \
+                s[f"steps_per_s/{agent}"] / first[f"steps_per_s/{agent}"]
+    rel = [k for k in samples[1] if k.startswith("relative/")]
     panels = [("resident memory (MiB)", ["rss_mb"]),
-              ("steps / s", [f"steps_per_s/{RANDOM}", f"steps_per_s/{cfg.mapper}"]),
+              ("steps / s, relative to the first round after warm-up", rel),
               ("open files, threads", ["fds", "threads"]),
               ("resident in the GL context", ["gl_meshes", "gl_textures"])]
     for ax, (title, keys) in zip(axes.ravel(), panels, strict=True):
@@ -180,10 +192,10 @@ def run(cfg: SoakConfig) -> dict[str, Any]:
     """Play the rounds; returns the samples and the checks."""
     from tqdm import tqdm
 
-    if cfg.rounds < cfg.warmup_rounds + 4:
-        raise ValueError(f"--rounds must be at least --warmup-rounds + 4 "
-                         f"({cfg.warmup_rounds + 4}): the first two rounds after warm-up are "
-                         f"compared with the last two")
+    if cfg.rounds < cfg.warmup_rounds + 6:
+        raise ValueError(f"--rounds must be at least --warmup-rounds + 6 "
+                         f"({cfg.warmup_rounds + 6}): the first third of the rounds after "
+                         f"warm-up is compared with the last third")
     env, agent, episodes = make_env_and_agent(cfg)
     samples = [{**this_process_sample(), "episodes": 0}]
     t0 = time.perf_counter()

@@ -8,19 +8,25 @@ The envs are the PPO baseline's (:func:`experiments.train_e2e.make_env`: RGB at 
 policy's 64 px, STOP by rule, 20 train houses); the step count is ``--minutes`` times the
 shipped policy's measured training rate (``agents/weights/e2e_ppo.json``: env steps per
 second with 2 envs, PPO updates included), unless ``--steps`` is given. Actions are random.
+A short run first makes what multiprocessing keeps for the life of the process (its
+shared-memory heap arenas, the resource tracker's pipe); leftovers are counted against the
+state after it.
+
 Every ``--every`` steps it records each worker's resident memory and open files and the
-vector env's steps per second. After ``close()`` it checks that no child process is left
-(multiprocessing's resource tracker aside: it lives as long as this process, by design),
-that every worker's pid is gone, that ``/dev/shm`` holds nothing new and that this process
-has no more open files than before. It also fails (exit 1) when a worker's memory grows more
-than ``--rss-limit`` after the first tenth of the steps, or steps/s (last tenth) falls more
-than ``--rate-limit`` below the second tenth's. Writes ``vector.json`` and ``vector.png``.
+vector env's steps per second. After ``close()`` and dropping the env object it checks that
+no child process is left (multiprocessing's resource tracker aside: it lives as long as this
+process, by design), that every worker's pid is gone, that ``/dev/shm`` holds nothing new
+and that this process has no more open files than before. It also fails (exit 1) when a
+worker's memory grows more than ``--rss-limit`` after the first tenth of the steps, or
+steps/s (median of the last tenth of the samples) falls more than ``--rate-limit`` below the
+second tenth's. Writes ``vector.json`` and ``vector.png``.
 """
 
 from __future__ import annotations
 
 import argparse
 import functools
+import gc
 import json
 import os
 import sys
@@ -78,7 +84,8 @@ def _worker_samples(pids: list[int]) -> dict[str, float]:
             "worker_fds": max(r["fds"] for r in rows)}
 
 
-def step_through(venv, total: int, every: int, seed: int) -> list[dict[str, float]]:
+def step_through(venv, total: int, every: int, seed: int, progress: bool = True
+                 ) -> list[dict[str, float]]:
     """Random actions for ``total`` steps of the vector env (each step moves every env);
     a sample of the workers and the rate every ``every`` steps."""
     from tqdm import tqdm
@@ -87,7 +94,7 @@ def step_through(venv, total: int, every: int, seed: int) -> list[dict[str, floa
     venv.reset(seed=seed)
     venv.action_space.seed(seed)
     samples, t0, done = [], time.perf_counter(), 0
-    with tqdm(total=total, desc="vector env steps", unit="step") as bar:
+    with tqdm(total=total, desc="vector env steps", unit="step", disable=not progress) as bar:
         while done < total:
             n = min(every, total - done)
             t = time.perf_counter()
@@ -118,8 +125,8 @@ def checks(samples: list[dict], left: dict[str, Any], cfg: VectorSoakConfig) -> 
     k = max(1, len(samples) // 10)
     base = samples[k - 1]["worker_rss_mb"]
     growth = samples[-1]["worker_rss_mb"] / base - 1
-    head = np.mean([s["steps_per_s"] for s in samples[k:2 * k]] or [samples[0]["steps_per_s"]])
-    drop = 1 - np.mean([s["steps_per_s"] for s in samples[-k:]]) / head
+    head = np.median([s["steps_per_s"] for s in samples[k:2 * k]] or [samples[0]["steps_per_s"]])
+    drop = 1 - np.median([s["steps_per_s"] for s in samples[-k:]]) / head
     out = {"worker_rss_growth": {"value": growth, "limit": cfg.rss_limit,
                                  "ok": growth <= cfg.rss_limit},
            "rate_drop": {"value": float(drop), "limit": cfg.rate_limit,
@@ -152,6 +159,19 @@ def plot(samples: list[dict], path: Path) -> Path:
     return out
 
 
+def soak_once(cfg: VectorSoakConfig, total: int, every: int, progress: bool = True
+              ) -> tuple[list[dict], list[int], dict[str, Any]]:
+    """Make the vector env, step it ``total`` steps, ``close()`` it. Returns the samples,
+    the workers' pids, and what was still held right after ``close()`` (the env object
+    alive: its shared-memory arrays keep their semaphores until it is dropped)."""
+    shm, fds = shared_memory_entries(), process_sample()["fds"]
+    venv = make_vector_env(cfg)
+    pids = [proc.pid for proc in venv.processes]
+    samples = step_through(venv, total, every, cfg.seed, progress)
+    venv.close()
+    return samples, pids, leftovers(pids, shm, fds)
+
+
 def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
     p = argparse.ArgumentParser(prog="python -m experiments.soak_vector",
@@ -160,21 +180,26 @@ def main(argv: list[str] | None = None) -> int:
     add_dataclass_args(p, VectorSoakConfig())
     cfg = config_from_args(VectorSoakConfig, p.parse_args(argv))
     total, ppo_rate = (cfg.steps, None) if cfg.steps > 0 else ppo_steps(cfg.minutes)
+    # a short first run: multiprocessing keeps a few things for the process's lifetime
+    # (its shared-memory heap arenas, the resource tracker's pipe), made on first use
+    soak_once(cfg, 4 * cfg.n_envs, 4 * cfg.n_envs, progress=False)
+    gc.collect()
     shm_before, fds_before = shared_memory_entries(), process_sample()["fds"]
-    venv = make_vector_env(cfg)
-    pids = [proc.pid for proc in venv.processes]
     t0 = time.perf_counter()
-    samples = step_through(venv, total, cfg.every, cfg.seed)
-    venv.close()
+    samples, pids, at_close = soak_once(cfg, total, cfg.every)
+    gc.collect()  # the env object is gone: everything it held must be released
     left = leftovers(pids, shm_before, fds_before)
     result = {"steps": total, "ppo_steps_per_s": ppo_rate, "samples": samples,
-              "leftovers": left, "checks": checks(samples, left, cfg),
-              "total_seconds": time.perf_counter() - t0}
+              "held_right_after_close": at_close, "leftovers": left,
+              "checks": checks(samples, left, cfg), "total_seconds": time.perf_counter() - t0}
     out = Path(cfg.out)
     write_json(out / "vector.json", {**result, **provenance(asdict(cfg))})
     plot(samples, out / "vector.png")
     for k, c in result["checks"].items():
         print(f"{'ok  ' if c['ok'] else 'FAIL'} {k}: {c['value']:.3g} (limit {c['limit']})")
+    print(f"right after close(), before the env object was dropped: "
+          f"{len(at_close['new_shm'])} shared-memory semaphores, "
+          f"{at_close['extra_fds']} extra open files")
     print(f"wrote {out / 'vector.json'} and {out / 'vector.png'} "
           f"({result['total_seconds'] / 60:.1f} min)")
     return 0 if all(c["ok"] for c in result["checks"].values()) else 1
