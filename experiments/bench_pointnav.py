@@ -1,7 +1,7 @@
 """Benchmark of PointNav evaluation throughput: agent steps per second with 1 and 2 workers.
 
 ``python -m experiments.bench_pointnav [--mapper indolayout] [--episodes 16]
-[--backend torch|onnxruntime] [--out results/bench_pointnav.json]``
+[--backend torch|onnxruntime] [--ray [ADDRESS]] [--out results/bench_pointnav.json]``
 
 Runs the same episodes (the main job's shipped val episodes, the first ``--episodes`` of
 them) with the navigator and ``--mapper`` through :func:`experiments.pointnav_runner.run_tasks`
@@ -13,7 +13,9 @@ the first finished episode), their ratios, and how many cores the machine kept b
 * ``1 worker``: what ``experiments.pointnav --workers 1`` does (in this process, torch with
   every core's thread, llvmpipe's default threads);
 * ``1 worker, 1 thread``: one pooled worker with one torch and one llvmpipe thread;
-* ``2 workers``: ``--workers 2``, the cores shared out (one thread each on 2 cores).
+* ``2 workers``: ``--workers 2``, the cores shared out (one thread each on 2 cores);
+* with ``--ray``: ``1 Ray worker`` and ``2 Ray workers``, what ``experiments.pointnav --ray``
+  does (actors with one thread each, episodes fed by scene), and Ray's overhead per task.
 
 The ratio ``2 workers / 1 worker`` is what a user gains from ``--workers 2``; ``2 workers /
 1 worker, 1 thread`` is the pool's scaling at equal threads per worker. Episodes are cut at
@@ -25,6 +27,7 @@ the throughput (6 episodes of up to 120 steps kept only 1.69 of 2 cores busy wit
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import time
 from dataclasses import asdict, dataclass, replace
@@ -40,6 +43,7 @@ SETTINGS = {  # name: (workers, threads per worker or None for the default, pool
     "1 worker, 1 thread": (1, 1, True),
     "2 workers": (2, None, False),
 }
+RAY_SETTINGS = {"1 Ray worker": 1, "2 Ray workers": 2}  # name: actors (one thread each)
 
 
 @dataclass
@@ -50,6 +54,7 @@ class PointNavBenchConfig:
     max_steps: int = 60
     out: str = "results/bench_pointnav.json"
     backend: str = "torch"  # the learned mapper's engine (torch | onnxruntime)
+    ray: str = ""           # a Ray address: adds the Ray settings (local: a private instance)
 
 
 def busy_cpu_seconds() -> float | None:
@@ -66,15 +71,22 @@ def busy_cpu_seconds() -> float | None:
 def measure(cfg: PointNavBenchConfig, setting: str, episodes: list) -> dict[str, float]:
     """Steps per second of ``cfg.mapper``'s agent over ``episodes`` in ``setting``, and the
     cores kept busy meanwhile."""
-    workers, threads, pooled = SETTINGS[setting]
     env_kwargs = {"split": "val", "episodes": episodes, "sensors": sensors_for([cfg.mapper])}
     spec = RunSpec(env_kwargs, {}, 0, cfg.max_steps, backends={cfg.mapper: cfg.backend})
+    if setting in RAY_SETTINGS:
+        from experiments.ray_episodes import run_tasks_ray
+
+        workers, threads = RAY_SETTINGS[setting], 1
+        run = functools.partial(run_tasks_ray, spec=spec, address=cfg.ray, workers=workers)
+    else:
+        workers, threads, pooled = SETTINGS[setting]
+        run = functools.partial(run_tasks, spec=spec, workers=workers, threads=threads,
+                                pooled=pooled)
     # one warm-up episode per worker (numba, GL and model start-up), not timed
     warm = [(cfg.mapper, e.to_dict(), False) for e in episodes[:workers]]
     timed = [(cfg.mapper, e.to_dict(), False) for e in episodes]
     steps, t0, busy0 = 0, None, None
-    for k, rec in enumerate(run_tasks(warm + timed, spec, workers, threads=threads,
-                                      pooled=pooled)):
+    for k, rec in enumerate(run(warm + timed)):
         if k == len(warm) - 1:
             t0, busy0 = time.perf_counter(), busy_cpu_seconds()
         elif k >= len(warm):
@@ -85,6 +97,25 @@ def measure(cfg: PointNavBenchConfig, setting: str, episodes: list) -> dict[str,
     return {"setting": setting, "workers": workers, "threads_per_worker": threads,
             "steps": steps, "seconds": seconds, "steps_per_s": steps / seconds,
             "cores_busy": cores}
+
+
+class Echo:
+    """A Ray actor that returns its task (Ray's own cost per task)."""
+
+    def run(self, task):
+        return task
+
+
+def ray_task_overhead_ms(tasks: int = 400) -> float:
+    """Milliseconds per no-op task through :func:`experiments.ray_pool.run_on_actors` with
+    2 actors (actor start-up excluded: the first 2 tasks are not timed)."""
+    from experiments.ray_pool import run_on_actors
+
+    t0, k = None, 0
+    for k, _ in enumerate(run_on_actors(Echo, (), list(range(tasks + 2)), 2)):
+        if k == 1:
+            t0 = time.perf_counter()
+    return 1000 * (time.perf_counter() - t0) / (k - 1)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -99,8 +130,21 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default=d.out)
     p.add_argument("--backend", default=d.backend, choices=("torch", "onnxruntime"),
                    help="the learned mapper's engine")
+    p.add_argument("--ray", nargs="?", const="local", default="", metavar="ADDRESS",
+                   help="also time 1 and 2 Ray actors (default address: local, a private "
+                        "Ray instance), and Ray's overhead per task")
     a = p.parse_args(argv)
-    cfg = PointNavBenchConfig(a.mapper, a.episodes, d.settings, a.max_steps, a.out, a.backend)
+    settings = d.settings + (tuple(RAY_SETTINGS) if a.ray else ())
+    cfg = PointNavBenchConfig(a.mapper, a.episodes, settings, a.max_steps, a.out, a.backend,
+                              a.ray)
+    overhead = None
+    if cfg.ray:
+        from experiments.ray_pool import connect
+
+        connect(cfg.ray)
+        overhead = ray_task_overhead_ms()
+        print(f"Ray: {overhead:.2f} ms per task (a no-op task's round trip through the "
+              "actor queue, 2 actors)")
     eps = load_episodes(shipped_episode_file("val", 10, 4, 0))
     eps = (eps * (1 + (cfg.episodes + 2) // len(eps)))[:cfg.episodes + 2]
     eps = [replace(e, episode_id=str(i)) for i, e in enumerate(eps)]
@@ -113,10 +157,15 @@ def main(argv: list[str] | None = None) -> int:
     rate = {k: r["steps_per_s"] for k, r in rows.items()}
     ratios = {"2 workers / 1 worker": rate["2 workers"] / rate["1 worker"],
               "2 workers / 1 worker, 1 thread": rate["2 workers"] / rate["1 worker, 1 thread"]}
+    if cfg.ray:
+        ratios["2 Ray workers / 2 workers"] = rate["2 Ray workers"] / rate["2 workers"]
+        ratios["1 Ray worker / 1 worker, 1 thread"] = (rate["1 Ray worker"]
+                                                       / rate["1 worker, 1 thread"])
     for k, v in ratios.items():
         print(f"{k}: {v:.2f}x")
     write_json(cfg.out, {"rows": list(rows.values()), "ratios": ratios,
-                         "ratio": ratios["2 workers / 1 worker"], **provenance(asdict(cfg))})
+                         "ratio": ratios["2 workers / 1 worker"],
+                         "ray_task_overhead_ms": overhead, **provenance(asdict(cfg))})
     print(f"wrote {cfg.out}")
     return 0
 

@@ -1,7 +1,7 @@
 """Generate the IndoScene-style layout dataset.
 
     python -m experiments.make_dataset --preset cpu --out data/indoscene \\
-        [--splits main/train,main/val] [--workers 2] [--shard i/N] \\
+        [--splits main/train,main/val] [--workers 2 | --ray [ADDRESS]] [--shard i/N] \\
         [--houses-per-split 10 | main/train=10,main/val=2] [--frames-per-house 250] [--seed 0]
 
 Resumable (finished houses are skipped); shards are merged by one more run without --shard.
@@ -15,6 +15,7 @@ import os
 import sys
 import time
 
+from experiments.ray_dataset import HousesFailedError
 from indolayout.data.generate import generate_dataset, get_preset
 
 
@@ -34,7 +35,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--preset", default="cpu", help="cpu | paper | tiny")
     p.add_argument("--out", default="data/indoscene")
     p.add_argument("--splits", default=None, help="comma-separated split keys (default: all)")
-    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--workers", type=int, default=1,
+                   help="houses in parallel processes (with --ray: actors, if > 1; default "
+                        "one per CPU of the cluster)")
+    p.add_argument("--ray", nargs="?", const="auto", default="", metavar="ADDRESS",
+                   help="explore the houses on a Ray cluster: auto (the cluster this machine "
+                        "belongs to; the default), local (a private one), or HOST:PORT "
+                        "(needs pip install -e '.[ray]')")
     p.add_argument("--shard", default="0/1", help="i/N: only houses with index %% N == i")
     p.add_argument("--houses-per-split", default=None,
                    help="N for every chosen split, or key=N,key=N")
@@ -59,9 +66,17 @@ def main(argv: list[str] | None = None) -> int:
     i, n = (int(x) for x in a.shard.split("/"))
     t0 = time.perf_counter()
     try:
+        runner = None
+        if a.ray:
+            from experiments.ray_dataset import ray_house_runner
+            from experiments.ray_pool import connect
+
+            connect(a.ray)
+            runner = ray_house_runner(a.ray, a.workers if a.workers > 1 else 0)
         manifests = generate_dataset(cfg, a.out, keys, workers=a.workers, shard=(i, n),
-                                     progress=not a.no_progress)
-    except ValueError as e:  # config mismatch, zero samples, bad split: a clear message
+                                     progress=not a.no_progress, runner=runner)
+    except (ValueError, ImportError, ConnectionError, HousesFailedError) as e:
+        # config mismatch, zero samples, bad split, no Ray, failed houses: a clear message
         print(f"error: {e}", file=sys.stderr)
         return 2
     dt = time.perf_counter() - t0

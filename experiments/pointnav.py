@@ -64,6 +64,7 @@ class PointNavConfig:
     episodes_per_difficulty: int = 4
     seed: int = 0
     workers: int = 1
+    ray: str = ""                        # a Ray address (local | auto | HOST:PORT); "" no Ray
     max_steps: int = 500
     video: int = 0
     follower: bool = True
@@ -133,7 +134,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=d.seed,
                    help="episode generation and the agents' random choices")
     p.add_argument("--workers", type=int, default=d.workers,
-                   help="episodes in parallel processes")
+                   help="episodes in parallel processes (with --ray: actors, if > 1; "
+                        "default one per CPU of the cluster)")
+    p.add_argument("--ray", nargs="?", const="auto", default="", metavar="ADDRESS",
+                   help="run the episodes on a Ray cluster: auto (the cluster this machine "
+                        "belongs to; the default), local (a private one for this run), or "
+                        "HOST:PORT (needs pip install -e '.[ray]')")
     p.add_argument("--max-steps", type=int, default=d.max_steps,
                    help="steps before an episode is cut")
     p.add_argument("--video", type=int, default=d.video, metavar="N",
@@ -226,7 +232,7 @@ def _config_from_args(a: argparse.Namespace, p: argparse.ArgumentParser) -> Poin
         num_scenes=_given(a.num_scenes, FULL_NUM_SCENES if full else d.num_scenes),
         episodes_per_difficulty=_given(a.episodes_per_difficulty,
                                        FULL_EPISODES if full else d.episodes_per_difficulty),
-        seed=a.seed, workers=a.workers, max_steps=a.max_steps, video=a.video,
+        seed=a.seed, workers=a.workers, ray=a.ray, max_steps=a.max_steps, video=a.video,
         follower=not a.no_follower, noise=a.noise,
         odometry_noise=a.noise if a.odometry_noise is None else a.odometry_noise,
         local_goal_distance=a.local_goal_distance,
@@ -426,22 +432,31 @@ def play(cfg: PointNavConfig, agents: list[str], episodes: list, spec: RunSpec,
          records: dict[str, list[dict]], fingerprints: dict[str, str]) -> None:
     """Run every (agent, episode) not in ``records``, appending each record to ``records``
     and to the agent's ``episodes_<agent>.jsonl`` as it finishes; one progress bar per agent
-    (each agent's rate estimates its own remaining time)."""
+    (each agent's rate estimates its own remaining time), or with ``--ray`` one over the
+    cluster (episodes/s)."""
     out = Path(cfg.out)
     done = {(r["agent"], r["episode_id"]) for rs in records.values() for r in rs}
     tasks = [(a, e.to_dict(), i < cfg.video) for a in agents for i, e in enumerate(episodes)
              if (a, e.episode_id) not in done]
     tasks.sort(key=lambda t: t[1]["scene_id"])  # by scene: each worker loads a scene once
-    left = {a: sum(t[0] == a for t in tasks) for a in agents}
-    bars = {a: tqdm(total=len(records[a]) + left[a], initial=len(records[a]), position=i,
-                    desc=f"{a[:14]:>14} episodes", dynamic_ncols=True, leave=True)
-            for i, a in enumerate(agents)}
-    for rec in run_tasks(tasks, spec, cfg.workers):
+    if cfg.ray:
+        from experiments.ray_episodes import run_tasks_ray
+
+        results = run_tasks_ray(tasks, spec, cfg.ray, cfg.workers if cfg.workers > 1 else 0)
+        bars = {None: tqdm(total=len(tasks), desc="episodes on Ray", unit="episode",
+                           dynamic_ncols=True)}
+    else:
+        results = run_tasks(tasks, spec, cfg.workers)
+        left = {a: sum(t[0] == a for t in tasks) for a in agents}
+        bars = {a: tqdm(total=len(records[a]) + left[a], initial=len(records[a]), position=i,
+                        desc=f"{a[:14]:>14} episodes", dynamic_ncols=True, leave=True)
+                for i, a in enumerate(agents)}
+    for rec in results:
         rec["fingerprint"] = fingerprints[rec["agent"]]
         records[rec["agent"]].append(rec)
         with (out / f"episodes_{rec['agent']}.jsonl").open("a") as f:
             f.write(json.dumps(rec, default=float) + "\n")
-        bar = bars[rec["agent"]]
+        bar = bars.get(rec["agent"], bars.get(None))
         bar.set_postfix(success=f"{np.mean([r['success'] for r in records[rec['agent']]]):.2f}")
         bar.update(1)
     for bar in bars.values():
@@ -552,9 +567,13 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
     cfg = parse(argv)
     try:
+        if cfg.ray:
+            from experiments.ray_pool import connect
+
+            connect(cfg.ray)
         backends = _check_inputs(cfg)
         episodes, scene_frame = episodes_for(cfg)
-    except (ValueError, KeyError, FileNotFoundError) as e:
+    except (ValueError, KeyError, FileNotFoundError, ImportError, ConnectionError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     agents = agent_names(cfg)

@@ -289,15 +289,29 @@ def _agent(name: str):
     return agents[name]
 
 
+def _record_base(task: tuple[str, dict[str, Any], bool]) -> dict[str, Any]:
+    name, ep_dict, _ = task
+    return {"agent": name, "episode_id": ep_dict["episode_id"], "scene_id": ep_dict["scene_id"],
+            "difficulty": ep_dict.get("difficulty"),
+            "geodesic_distance": ep_dict.get("geodesic_distance")}
+
+
+def error_record(task: tuple[str, dict[str, Any], bool], error: BaseException,
+                 wall_seconds: float = 0.0) -> dict[str, Any]:
+    """The record of a task that failed with ``error``: zero success, the reason."""
+    return {**_record_base(task), "success": 0.0, "spl": 0.0, "soft_spl": 0.0, "steps": 0,
+            "error": f"{type(error).__name__}: {error}",
+            "traceback": "".join(traceback.format_exception(error, limit=4)),
+            "wall_seconds": wall_seconds}
+
+
 def play(task: tuple[str, dict[str, Any], bool]) -> dict[str, Any]:
     """Worker entry: (agent name, episode dict, record video?) -> record. An exception is
     recorded as a failed episode with its reason."""
     name, ep_dict, video = task
-    episode = PointNavEpisode.from_dict(ep_dict)
-    base = {"agent": name, "episode_id": episode.episode_id, "scene_id": episode.scene_id,
-            "difficulty": episode.difficulty, "geodesic_distance": episode.geodesic_distance}
     t0 = time.perf_counter()
     try:
+        episode = PointNavEpisode.from_dict(ep_dict)
         env, agent = _env(), _agent(name)
         recorder = None
         if video and _WORKER["spec"].video_dir:
@@ -315,10 +329,9 @@ def play(task: tuple[str, dict[str, Any], bool]) -> dict[str, Any]:
 
             save_scene_map(env, episode.scene_id, Path(_WORKER["spec"].maps_dir))
     except Exception as e:
-        rec = {"success": 0.0, "spl": 0.0, "soft_spl": 0.0, "steps": 0,
-               "error": f"{type(e).__name__}: {e}", "traceback": traceback.format_exc(limit=4)}
+        return error_record(task, e, time.perf_counter() - t0)
     rec["wall_seconds"] = time.perf_counter() - t0
-    return {**base, **rec}
+    return {**_record_base(task), **rec}
 
 
 def run_tasks(tasks: list[tuple[str, dict[str, Any], bool]], spec: RunSpec, workers: int,

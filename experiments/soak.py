@@ -25,6 +25,7 @@ renderer.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
@@ -161,7 +162,7 @@ def plot(samples: list[dict], cfg: SoakConfig, path: Path) -> Path:
     for ax, (title, keys) in zip(axes.ravel(), panels, strict=True):
         for key in keys:
             pts = [(xi, s[key]) for xi, s in zip(x, samples, strict=True) if key in s]
-            ax.plot(*zip(*pts, strict=True), marker="o", ms=3, label=key.split("/")[-1])
+            ax.plot(*zip(*pts, strict=True), marker="o", ms=3, label=key.split("/", 1)[-1])
         ax.axvspan(0, x[cfg.warmup_rounds], color="0.9", zorder=0)
         ax.set_title(title, fontsize=10)
         ax.legend(fontsize=8)
@@ -219,9 +220,16 @@ def main(argv: list[str] | None = None) -> int:
                                 description=__doc__.split("\n")[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     add_dataclass_args(p, SoakConfig())
-    cfg = config_from_args(SoakConfig, p.parse_args(argv))
-    result = run(cfg)
+    p.add_argument("--replot", action="store_true",
+                   help="only redraw soak.png from the soak.json in --out")
+    a = p.parse_args(argv)
+    cfg = config_from_args(SoakConfig, a)
     out = Path(cfg.out)
+    if a.replot:
+        saved = json.loads((out / "soak.json").read_text())
+        print(f"wrote {plot(saved['samples'], SoakConfig(**saved['config']), out / 'soak.png')}")
+        return 0
+    result = run(cfg)
     write_json(out / "soak.json", {**result, **provenance(asdict(cfg))})
     plot(result["samples"], cfg, out / "soak.png")
     failed = [k for k, c in result["checks"].items() if not c["ok"]]

@@ -92,3 +92,38 @@ def test_file_without_floor(tmp_path):
     wall.export(p)
     with pytest.raises(SceneFileError, match="no upward-facing"):
         load_scene_file(p, up="z")
+
+
+def _room_mesh(width: float = 4.0, depth: float = 3.0) -> trimesh.Trimesh:
+    slab = trimesh.creation.box([width, depth, 0.1])
+    slab.apply_translation([0, 0, -0.05])
+    wall = trimesh.creation.box([width, 0.1, 2.5])
+    wall.apply_translation([0, depth / 2, 1.25])
+    return trimesh.util.concatenate([slab, wall])
+
+
+def test_triangles_with_a_nan_vertex_are_dropped_on_load(tmp_path):
+    room = _room_mesh()
+    v = np.array(room.vertices)
+    v[-1] = np.nan  # one corner of the wall
+    p = tmp_path / "nan.ply"
+    trimesh.Trimesh(v, room.faces, process=False).export(p)
+    touching = int((room.faces == len(v) - 1).any(axis=1).sum())
+    scene = load_scene_file(p, up="z")
+    assert sum(len(o.mesh.faces) for o in scene.objects) == len(room.faces) - touching
+    assert all(np.isfinite(o.mesh.vertices).all() for o in scene.objects)
+
+
+def test_a_file_of_only_nan_vertices_is_refused(tmp_path):
+    p = tmp_path / "allnan.ply"
+    trimesh.Trimesh(np.full((3, 3), np.nan), [[0, 1, 2]], process=False).export(p)
+    with pytest.raises(SceneFileError, match="holds no triangles"):
+        load_scene_file(p, up="z")
+
+
+def test_a_scene_a_kilometre_wide_is_refused_with_the_units_hint(tmp_path):
+    p = tmp_path / "site.ply"
+    _room_mesh(width=1000.0).export(p)
+    with pytest.raises(SceneFileError, match=r"spans 1000 m x 3 m.*scale=0.01"):
+        load_scene_file(p, up="z")
+    assert load_scene_file(p, up="z", scale=0.01).metadata.params["scale"] == 0.01

@@ -24,7 +24,7 @@ import multiprocessing
 import os
 import shutil
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -335,12 +335,17 @@ def rebuild_manifest(folder: str | Path, key: str, cfg: dict[str, Any]) -> dict[
 def generate_dataset(config: DatasetConfig, out: str | Path, splits: Sequence[str] | None = None,
                      *, workers: int = 1, shard: tuple[int, int] = (0, 1),
                      on_frame: Callable[[str, int], None] | None = None,
-                     progress: bool = True) -> dict[str, dict[str, Any]]:
+                     progress: bool = True,
+                     runner: Callable[[list[tuple]], Iterable[HouseResult]] | None = None
+                     ) -> dict[str, dict[str, Any]]:
     """Generate (or resume) ``splits`` (default: every split of the config) under ``out``.
 
     ``workers``: houses in parallel (processes started with "spawn", each its own env);
     ``shard=(i, n)``: only houses with index % n == i; ``on_frame(house, k)``: called after
-    each written frame (in-process runs only; raising from it interrupts the run).
+    each written frame (in-process runs only; raising from it interrupts the run);
+    ``runner(tasks)``: runs the house tasks elsewhere (``build_house`` arguments; it yields
+    each finished house's result once its folder is in place), e.g. on a Ray cluster
+    (``experiments.ray_dataset``), instead of this process or its pool.
     Returns the manifests by split key. Raises :class:`ConfigMismatchError` when a split's
     folder holds a different config, ``ValueError`` when a split ends with zero samples."""
     keys = list(splits) if splits is not None else list(config.houses_per_split)
@@ -374,7 +379,10 @@ def generate_dataset(config: DatasetConfig, out: str | Path, splits: Sequence[st
     from tqdm import tqdm
 
     bar = tqdm(total=len(tasks), desc="houses", unit="house", disable=not progress)
-    if workers == 1 or len(tasks) <= 1:
+    if runner is not None:
+        for _ in runner(tasks):
+            bar.update(1)
+    elif workers == 1 or len(tasks) <= 1:
         for t in tasks:
             bar.set_postfix_str(f"{t[0]} house_{t[1]}")
             build_house(*t, on_frame=on_frame, progress=progress)

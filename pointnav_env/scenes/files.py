@@ -28,6 +28,7 @@ from pointnav_env.storeys import find_storeys
 from pointnav_env.topdown import NoFloorError, detect_floor_height
 
 SUPPORTED_SUFFIXES = (".glb", ".gltf", ".obj", ".ply", ".stl", ".off")
+MAX_EXTENT_M = 200.0  # a scene wider than this is refused (mm/cm units, or a whole site)
 _KEYWORDS = {"floor": "floor", "ground": "floor", "wall": "wall", "ceiling": "ceiling",
              "door": "door_frame", "window": "window", "table": "table", "chair": "chair",
              "bed": "bed", "sofa": "sofa", "couch": "sofa"}
@@ -122,7 +123,8 @@ def load_scene_file(path: str | Path, up: UpAxis | str = "auto", scale: float = 
             is too slow (``experiments.bench_world --scan``).
 
     Raises:
-        SceneFileError: missing, unsupported, unreadable or empty file, or no floor.
+        SceneFileError: missing, unsupported, unreadable or empty file, no floor, or a
+            scene wider than :data:`MAX_EXTENT_M`.
     """
     p = Path(path)
     if not p.exists():
@@ -138,6 +140,7 @@ def load_scene_file(path: str | Path, up: UpAxis | str = "auto", scale: float = 
     except Exception as e:
         raise SceneFileError(f"could not read scene file {str(p)!r}: {e}. Is it a valid "
                              f"{p.suffix} file?") from e
+    # (trimesh's loading drops vertices with NaN or infinite coordinates and their faces)
     meshes = [(name, g) for name, g in _world_geometry(loaded) if len(g.faces)]
     if not meshes:
         raise SceneFileError(f"scene file {str(p)!r} holds no triangles")
@@ -154,6 +157,7 @@ def load_scene_file(path: str | Path, up: UpAxis | str = "auto", scale: float = 
     rot = up_axis_rotation(up_axis)  # raises ValueError on a bad name
     rot[:3, :3] *= scale
     combined.apply_transform(rot)
+    _check_extent(combined, p)
     try:
         floor_z = detect_floor_height(combined)
     except NoFloorError as e:
@@ -228,6 +232,9 @@ def _obj_vertex_colors(path: Path) -> tuple[np.ndarray, np.ndarray] | None:
     if not rows:
         return None
     v = np.asarray(rows, np.float64)
+    v = v[np.isfinite(v).all(axis=1)]  # (NaN vertices are dropped from the mesh too)
+    if not len(v):
+        return None
     rgb = v[:, 3:6] * (255.0 if v[:, 3:6].max() <= 1.0 else 1.0)
     return v[:, :3], np.clip(np.round(rgb), 0, 255).astype(np.uint8)
 
@@ -253,6 +260,19 @@ def _apply_obj_vertex_colors(path: Path, meshes: list[tuple[str, trimesh.Trimesh
             rgba = np.full((len(g.vertices), 4), 255, np.uint8)
             rgba[:, :3] = colors[idx]
             g.visual = trimesh.visual.ColorVisuals(g, vertex_colors=rgba)
+
+
+def _check_extent(mesh: trimesh.Trimesh, path: Path) -> None:
+    """:class:`SceneFileError` for a scene wider than :data:`MAX_EXTENT_M` (its maps would
+    not fit in memory: 0.025 m layout cells)."""
+    w, d = (mesh.bounds[1, :2] - mesh.bounds[0, :2]).tolist()
+    if max(w, d) > MAX_EXTENT_M:
+        raise SceneFileError(
+            f"scene file {str(path)!r} spans {w:.0f} m x {d:.0f} m (up axis applied): more than "
+            f"{MAX_EXTENT_M:.0f} m, which no building needs and whose maps would not fit in "
+            f"memory. If the file is in centimetres or millimetres, rescale it "
+            f"(load_scene_file(path, scale=0.01 or 0.001)); if it is a site, crop it to the "
+            f"building")
 
 
 def _world_geometry(loaded: trimesh.Scene) -> list[tuple[str, trimesh.Trimesh]]:
