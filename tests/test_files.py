@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 import trimesh
@@ -102,20 +104,27 @@ def _room_mesh(width: float = 4.0, depth: float = 3.0) -> trimesh.Trimesh:
     return trimesh.util.concatenate([slab, wall])
 
 
-def test_triangles_with_a_nan_vertex_are_dropped_on_load(tmp_path):
+@pytest.mark.parametrize("suffix", [".ply", ".glb"])
+def test_triangles_with_a_nan_vertex_are_dropped(tmp_path, suffix):
     room = _room_mesh()
     v = np.array(room.vertices)
     v[-1] = np.nan  # one corner of the wall
-    p = tmp_path / "nan.ply"
+    p = tmp_path / f"nan{suffix}"
     trimesh.Trimesh(v, room.faces, process=False).export(p)
     touching = int((room.faces == len(v) - 1).any(axis=1).sum())
-    scene = load_scene_file(p, up="z")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        scene = load_scene_file(p, up="z")
     assert sum(len(o.mesh.faces) for o in scene.objects) == len(room.faces) - touching
     assert all(np.isfinite(o.mesh.vertices).all() for o in scene.objects)
+    if suffix == ".glb":  # trimesh keeps them in glTF: this loader drops them, and says so
+        assert scene.metadata.params["dropped_nonfinite_triangles"] == touching
+        assert any(f"dropped {touching} triangles with NaN" in str(w.message) for w in caught)
 
 
-def test_a_file_of_only_nan_vertices_is_refused(tmp_path):
-    p = tmp_path / "allnan.ply"
+@pytest.mark.parametrize("suffix", [".ply", ".glb"])
+def test_a_file_of_only_nan_vertices_is_refused(tmp_path, suffix):
+    p = tmp_path / f"allnan{suffix}"
     trimesh.Trimesh(np.full((3, 3), np.nan), [[0, 1, 2]], process=False).export(p)
     with pytest.raises(SceneFileError, match="holds no triangles"):
         load_scene_file(p, up="z")
@@ -127,3 +136,20 @@ def test_a_scene_a_kilometre_wide_is_refused_with_the_units_hint(tmp_path):
     with pytest.raises(SceneFileError, match=r"spans 1000 m x 3 m.*scale=0.01"):
         load_scene_file(p, up="z")
     assert load_scene_file(p, up="z", scale=0.01).metadata.params["scale"] == 0.01
+
+
+def test_zero_area_triangles_are_dropped_and_do_not_block_the_floor(tmp_path):
+    room = _room_mesh(4.0, 3.0)
+    # a collinear triangle and one with a repeated vertex, across the middle of the floor
+    extra_v = np.array([[-1.5, 0.0, 0.5], [1.5, 0.0, 0.5], [0.0, 0.0, 0.5]])
+    n = len(room.vertices)
+    faces = np.concatenate([room.faces, [[n, n + 1, n + 2], [n, n, n + 1]]])
+    p = tmp_path / "slivers.glb"
+    trimesh.Trimesh(np.concatenate([room.vertices, extra_v]), faces, process=False).export(p)
+    scene = load_scene_file(p, up="z")
+    assert scene.metadata.params["dropped_zero_area_triangles"] == 2
+    clean = tmp_path / "clean.glb"
+    room.export(clean)
+    a = NavMap.from_mesh(scene.combined_mesh()).navigable
+    b = NavMap.from_mesh(load_scene_file(clean, up="z").combined_mesh()).navigable
+    np.testing.assert_array_equal(a, b)

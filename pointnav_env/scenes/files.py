@@ -16,6 +16,7 @@ renders them unlit.
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +30,7 @@ from pointnav_env.topdown import NoFloorError, detect_floor_height
 
 SUPPORTED_SUFFIXES = (".glb", ".gltf", ".obj", ".ply", ".stl", ".off")
 MAX_EXTENT_M = 200.0  # a scene wider than this is refused (mm/cm units, or a whole site)
+ZERO_AREA_M2 = 1e-12  # triangles of at most this area (m^2, in the file's units) are dropped
 _KEYWORDS = {"floor": "floor", "ground": "floor", "wall": "wall", "ceiling": "ceiling",
              "door": "door_frame", "window": "window", "table": "table", "chair": "chair",
              "bed": "bed", "sofa": "sofa", "couch": "sofa"}
@@ -124,7 +126,9 @@ def load_scene_file(path: str | Path, up: UpAxis | str = "auto", scale: float = 
 
     Raises:
         SceneFileError: missing, unsupported, unreadable or empty file, no floor, or a
-            scene wider than :data:`MAX_EXTENT_M`.
+            scene wider than :data:`MAX_EXTENT_M`. Triangles with NaN or infinite vertices
+            are dropped with a warning (``metadata.params["dropped_nonfinite_triangles"]``),
+            zero-area ones silently (``"dropped_zero_area_triangles"``).
     """
     p = Path(path)
     if not p.exists():
@@ -140,10 +144,15 @@ def load_scene_file(path: str | Path, up: UpAxis | str = "auto", scale: float = 
     except Exception as e:
         raise SceneFileError(f"could not read scene file {str(p)!r}: {e}. Is it a valid "
                              f"{p.suffix} file?") from e
-    # (trimesh's loading drops vertices with NaN or infinite coordinates and their faces)
-    meshes = [(name, g) for name, g in _world_geometry(loaded) if len(g.faces)]
+    meshes, dropped, degenerate = _clean_parts(
+        [(n, g) for n, g in _world_geometry(loaded) if len(g.faces)])
     if not meshes:
-        raise SceneFileError(f"scene file {str(p)!r} holds no triangles")
+        raise SceneFileError(f"scene file {str(p)!r} holds no triangles"
+                             + (f" with finite coordinates ({dropped} have NaN or infinite "
+                                "vertices)" if dropped else ""))
+    if dropped:
+        warnings.warn(f"scene file {str(p)!r}: dropped {dropped} triangles with NaN or "
+                      "infinite vertex coordinates", stacklevel=2)
     if p.suffix.lower() == ".obj":
         _apply_obj_vertex_colors(p, meshes)
     total = sum(len(g.faces) for _, g in meshes)
@@ -170,6 +179,7 @@ def load_scene_file(path: str | Path, up: UpAxis | str = "auto", scale: float = 
     meta = SceneMetadata(source=f"file:{p.resolve()}", params={
         "up": up_axis, "up_requested": up, "scale": scale, "floor_offset": float(floor_z),
         "keep_frame": keep_frame, "repaired_faces": repaired, "file_triangles": total,
+        "dropped_nonfinite_triangles": dropped, "dropped_zero_area_triangles": degenerate,
         "triangles": total, "drawn_triangles": int(sum(len(g.faces) for _, g in
                                                        (drawn or meshes)))})
     main_floor = float(floor_z) if keep_frame else 0.0
@@ -260,6 +270,32 @@ def _apply_obj_vertex_colors(path: Path, meshes: list[tuple[str, trimesh.Trimesh
             rgba = np.full((len(g.vertices), 4), 255, np.uint8)
             rgba[:, :3] = colors[idx]
             g.visual = trimesh.visual.ColorVisuals(g, vertex_colors=rgba)
+
+
+def _clean_parts(meshes: list[tuple[str, trimesh.Trimesh]]
+                 ) -> tuple[list[tuple[str, trimesh.Trimesh]], int, int]:
+    """The parts without their triangles that touch a NaN or infinite vertex (trimesh drops
+    those from PLY and OBJ files on loading, not from glTF / GLB) or have zero area
+    (collinear or repeated vertices: no surface to see or to bump into, but the maps would
+    draw their outline as a wall); parts left empty are dropped. Returns the parts and the
+    number of triangles dropped for each reason (non-finite, zero area)."""
+    out, nonfinite, degenerate = [], 0, 0
+    for name, g in meshes:
+        v = np.asarray(g.vertices)
+        finite = np.isfinite(v).all(axis=1)[g.faces].all(axis=1)
+        tri = np.where(finite[:, None, None], v[g.faces], 0.0)
+        area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]),
+                                    axis=1)
+        keep = finite & (area > ZERO_AREA_M2)
+        nonfinite += int((~finite).sum())
+        degenerate += int((finite & ~keep).sum())
+        if not keep.all():
+            g = g.copy()
+            g.update_faces(keep)
+            g.remove_unreferenced_vertices()
+        if len(g.faces):
+            out.append((name, g))
+    return out, nonfinite, degenerate
 
 
 def _check_extent(mesh: trimesh.Trimesh, path: Path) -> None:
