@@ -355,7 +355,7 @@ def episodes_for(cfg: PointNavConfig) -> tuple[list, str]:
     ``--episodes`` dataset, read as Habitat reads it; else read back from the run's
     ``episodes.json.gz``, else the shipped file for these parameters
     (``pointnav_env.shipped_episodes``), else generated with Habitat's rules; saved into the
-    run folder either way."""
+    run folder either way (and then read back from there)."""
     path = Path(cfg.out) / "episodes.json.gz"
     if cfg.episodes:
         from pointnav_env.habitat_dataset import load_dataset
@@ -381,7 +381,10 @@ def episodes_for(cfg: PointNavConfig) -> tuple[list, str]:
         raise ValueError(f"split {cfg.split!r} gave no episodes")
     save_episodes(path, eps, metadata={"split": cfg.split, "world": cfg.world, "seed": cfg.seed,
                                        "shipped": shipped.name if shipped else None})
-    return eps, "world"
+    # the episodes as read back from the run's file: a resumed run reads them from there,
+    # and the file's frame conversion moves poses by ~1e-15, which can change an agent's
+    # path in the last bits -- a fresh and a resumed run must see the very same episodes
+    return load_episodes(path), "world"
 
 
 def run_spec(cfg: PointNavConfig, agents: list[str], episodes: list, scene_frame: str

@@ -103,7 +103,7 @@ if package_ok; then
   echo "[install] python package: up to date"
 else
   echo "[install] python package"
-  "$VPY" -m pip install -q -e ".[test]"
+  "$VPY" -m pip install -q -e ".[test,ray]"
   echo "$WANT" > "$STAMP"
 fi
 echo "[install] done. Use the environment with $VPY, e.g."

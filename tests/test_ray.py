@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import secrets
 import signal
 import socket
 import subprocess
@@ -36,8 +37,12 @@ def _free_port() -> int:
 
 @pytest.fixture(scope="module")
 def head():
-    """The address of a fresh local Ray head with 2 CPUs."""
-    env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
+    """The address of a fresh local Ray head with 2 CPUs. Ray (>= 2.61) requires a token
+    on every node and client: one made here, in the environment the runs inherit."""
+    saved = {k: os.environ.get(k) for k in ("RAY_AUTH_TOKEN", "RAY_ADDRESS")}
+    os.environ.pop("RAY_ADDRESS", None)
+    os.environ["RAY_AUTH_TOKEN"] = secrets.token_hex(16)
+    env = dict(os.environ)
     port = _free_port()
     subprocess.run([str(RAY_CLI), "start", "--head", "--num-cpus", "2", "--port", str(port),
                     "--node-ip-address", "127.0.0.1", "--include-dashboard=false",
@@ -48,6 +53,11 @@ def head():
         ray.shutdown()
     subprocess.run([str(RAY_CLI), "stop", "--force"], env=env, timeout=180,
                    capture_output=True)
+    for k, v in saved.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
 
 
 def _records(folder: Path) -> dict[str, list[dict]]:
@@ -57,6 +67,18 @@ def _records(folder: Path) -> dict[str, list[dict]]:
         rows = [{k: v for k, v in r.items() if not any(t in k for t in TIMING)} for r in rows]
         out[f.name] = sorted(rows, key=lambda r: r["episode_id"])
     return out
+
+
+def _differences(a: dict[str, list[dict]], b: dict[str, list[dict]]) -> list[str]:
+    """``file episode key`` for every record field that differs (and missing records)."""
+    out = [f"{f}: only in one" for f in set(a) ^ set(b)]
+    for f in set(a) & set(b):
+        ra, rb = ({r["episode_id"]: r for r in rows} for rows in (a[f], b[f]))
+        out += [f"{f} {e}: missing in one" for e in set(ra) ^ set(rb)]
+        out += [f"{f} {e} {k}: {ra[e].get(k)!r} != {rb[e].get(k)!r}"
+                for e in set(ra) & set(rb) for k in set(ra[e]) | set(rb[e])
+                if ra[e].get(k) != rb[e].get(k)]
+    return sorted(out)
 
 
 def _run(args: list[str], **kw) -> subprocess.CompletedProcess:
@@ -76,7 +98,7 @@ def test_pointnav_on_ray_gives_the_pool_records_and_maps(head, pool_run, tmp_pat
     assert r.returncode == 0, r.stderr[-2000:]
     ours, theirs = _records(tmp_path), _records(pool_run)
     assert set(ours) == {"episodes_follower.jsonl", "episodes_indolayout.jsonl"}
-    assert ours == theirs
+    assert not _differences(ours, theirs)
     assert all(rec["error"] is None for rows in ours.values() for rec in rows)
     maps = sorted(p.name for p in (pool_run / "maps").iterdir())
     assert maps and maps == sorted(p.name for p in (tmp_path / "maps").iterdir())
@@ -105,7 +127,7 @@ def test_an_interrupted_ray_run_resumes_without_duplicates_or_losses(head, pool_
     for rows in done.values():
         ids = [rec["episode_id"] for rec in rows]
         assert len(ids) == len(set(ids))  # no duplicate
-    assert done == _records(pool_run)  # none lost, none changed
+    assert not _differences(done, _records(pool_run))  # none lost, none changed
 
 
 def test_make_dataset_on_ray_writes_the_pool_files(head, tmp_path):
@@ -115,7 +137,8 @@ def test_make_dataset_on_ray_writes_the_pool_files(head, tmp_path):
         r = _run([*base, *extra, "--out", str(tmp_path / name)])
         assert r.returncode == 0, r.stderr[-2000:]
     files = {name: {p.relative_to(tmp_path / name): p.read_bytes()
-                    for p in sorted((tmp_path / name).rglob("house_*/*")) if p.is_file()}
+                    for p in sorted((tmp_path / name).rglob("*"))
+                    if p.is_file() and any(part.startswith("house_") for part in p.parts)}
              for name in ("pool", "ray")}
     assert len(files["pool"]) > 3 * 20  # 3 houses of 20 frames, several files each
     assert files["pool"] == files["ray"]
