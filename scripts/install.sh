@@ -23,7 +23,8 @@ WANT=$(sha256sum pyproject.toml | cut -d' ' -f1)
 package_ok() {
   [ "$(cat "$STAMP" 2>/dev/null)" = "$WANT" ] && "$VPY" -c "import importlib.util as u, sys
 sys.exit(not all(u.find_spec(m) for m in
-    ('pointnav_env', 'indolayout', 'agents', 'experiments', 'torch', 'pytest', 'hypothesis', 'ruff')))" \
+    ('pointnav_env', 'indolayout', 'agents', 'experiments', 'torch', 'pytest', 'hypothesis', 'ruff',
+     'psutil', 'ray')))" \
     >/dev/null 2>&1
 }
 # Debian/Ubuntu package for interpreter $1 (python3-X for the default python3, else python3.N-X).
