@@ -23,7 +23,7 @@ WANT=$(sha256sum pyproject.toml | cut -d' ' -f1)
 package_ok() {
   [ "$(cat "$STAMP" 2>/dev/null)" = "$WANT" ] && "$VPY" -c "import importlib.util as u, sys
 sys.exit(not all(u.find_spec(m) for m in
-    ('pointnav_env', 'indolayout', 'agents', 'experiments', 'torch', 'pytest', 'hypothesis', 'ruff',
+    ('pointnav_env', 'indolayout', 'agents', 'experiments', 'torch', 'pytest', 'xdist', 'hypothesis', 'ruff',
      'psutil', 'ray')))" \
     >/dev/null 2>&1
 }
