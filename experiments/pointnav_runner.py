@@ -6,7 +6,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import multiprocessing as mp
 import os
 import time
 import traceback
@@ -337,7 +336,9 @@ def play(task: tuple[str, dict[str, Any], bool]) -> dict[str, Any]:
 def run_tasks(tasks: list[tuple[str, dict[str, Any], bool]], spec: RunSpec, workers: int,
               threads: int | None = None, pooled: bool = False) -> Iterator[dict[str, Any]]:
     """Records of ``tasks`` as they finish: in this process when ``workers <= 1`` (unless
-    ``pooled``), else in ``workers`` processes. ``threads``: torch (and, pooled, llvmpipe)
+    ``pooled``), else in ``workers`` processes, each fed the episodes of the scene it holds
+    while that scene has any left (:mod:`experiments.process_pool`; a worker that dies is
+    replaced and its episode recorded as failed). ``threads``: torch (and, pooled, llvmpipe)
     threads per worker; default the machine's cores shared out between the workers."""
     threads = threads or max(1, (os.cpu_count() or 1) // max(workers, 1))
     if workers <= 1 and not pooled:
@@ -345,11 +346,13 @@ def run_tasks(tasks: list[tuple[str, dict[str, Any], bool]], spec: RunSpec, work
         for t in tasks:
             yield play(t)
         return
-    ctx = mp.get_context("spawn")  # GL contexts do not survive fork
     # Mesa's llvmpipe rasterises with one thread per core by default: several worker
     # processes on few cores oversubscribe the machine, so each gets its share of the cores,
     # as for torch (unless LP_NUM_THREADS is set already)
     raster = None if "LP_NUM_THREADS" in os.environ else threads
-    with ctx.Pool(max(workers, 1), initializer=_init_worker,
-                  initargs=(spec, threads, raster)) as pool:
-        yield from pool.imap_unordered(play, tasks)
+    from experiments.process_pool import run_grouped
+
+    for _, rec in run_grouped(play, tasks, max(workers, 1), group=lambda t: t[1]["scene_id"],
+                              initializer=_init_worker, initargs=(spec, threads, raster),
+                              failed=error_record):
+        yield rec

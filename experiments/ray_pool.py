@@ -13,11 +13,11 @@ dicts, configs), not the code.
 from __future__ import annotations
 
 import os
-from collections import OrderedDict, deque
 from collections.abc import Callable, Hashable, Iterator
 from pathlib import Path
 from typing import Any
 
+from experiments.task_queue import GroupedQueue
 from pointnav_env.provenance import write_atomic
 
 RAY_HELP = ("--ray needs Ray, an optional extra: pip install -e '.[ray]' "
@@ -52,32 +52,6 @@ def connect(address: str) -> Any:
 def cluster_cpus(ray: Any) -> int:
     """CPUs of the connected cluster (all nodes)."""
     return max(1, int(ray.cluster_resources().get("CPU", 1)))
-
-
-class GroupedQueue:
-    """Tasks by group (a scene): :meth:`pop` prefers the caller's last group, else takes
-    from the group with the most tasks left (ties: the first seen)."""
-
-    def __init__(self, items: list[tuple[int, Any]], group: Callable[[Any], Hashable]):
-        self.group = group
-        self._groups: OrderedDict[Hashable, deque] = OrderedDict()
-        for item in items:
-            self._groups.setdefault(group(item[1]), deque()).append(item)
-
-    def __len__(self) -> int:
-        return sum(len(q) for q in self._groups.values())
-
-    def pop(self, preferred: Hashable | None) -> tuple[int, Any] | None:
-        if preferred in self._groups and self._groups[preferred]:
-            q = self._groups[preferred]
-        else:
-            q = max(self._groups.values(), key=len, default=None)
-            if not q:
-                return None
-        return q.popleft()
-
-    def push_front(self, item: tuple[int, Any]) -> None:
-        self._groups.setdefault(self.group(item[1]), deque()).appendleft(item)
 
 
 def run_on_actors(actor_cls: type, args: tuple, tasks: list, workers: int,

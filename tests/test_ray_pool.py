@@ -7,13 +7,8 @@ import builtins
 
 import pytest
 
-from experiments.ray_pool import (
-    FileShipper,
-    GroupedQueue,
-    RayMissingError,
-    import_ray,
-    write_shipped,
-)
+from experiments.ray_pool import FileShipper, RayMissingError, import_ray, write_shipped
+from experiments.task_queue import GroupedQueue
 
 
 def test_grouped_queue_keeps_a_worker_on_its_scene_then_takes_the_largest_group():
