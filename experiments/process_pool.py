@@ -8,8 +8,8 @@ restarts the worker and reports the task as failed."""
 from __future__ import annotations
 
 import multiprocessing as mp
-import queue
 from collections.abc import Callable, Hashable, Iterator
+from multiprocessing.connection import wait
 from typing import Any
 
 from experiments.task_queue import GroupedQueue
@@ -19,13 +19,37 @@ class WorkerDiedError(RuntimeError):
     """A worker process ended while it ran a task."""
 
 
-def _worker_loop(inbox, outbox, slot: int, fn: Callable, initializer: Callable | None,
+def _worker_loop(tasks_in, results_out, fn: Callable, initializer: Callable | None,
                  initargs: tuple) -> None:
     if initializer is not None:
         initializer(*initargs)
-    while (item := inbox.get()) is not None:
-        index, task = item
-        outbox.put((slot, index, fn(task)))
+    while (item := tasks_in.recv()) is not None:
+        results_out.send(fn(item))
+
+
+class _Worker:
+    """One spawned process with its own pipes (no lock shared with other workers: a worker
+    killed while it holds a shared queue's lock would block every other one)."""
+
+    def __init__(self, ctx, fn: Callable, initializer: Callable | None, initargs: tuple):
+        self.tasks, child_tasks = ctx.Pipe(duplex=False)[::-1]
+        self.results, child_results = ctx.Pipe(duplex=False)
+        self.process = ctx.Process(target=_worker_loop, daemon=True,
+                                   args=(child_tasks, child_results, fn, initializer, initargs))
+        self.process.start()
+        child_tasks.close()
+        child_results.close()
+
+    def stop(self) -> None:
+        if self.process.is_alive():
+            try:
+                self.tasks.send(None)
+            except OSError:
+                pass
+        self.process.join(timeout=10)
+        if self.process.is_alive():
+            self.process.terminate()
+            self.process.join(timeout=5)
 
 
 def run_grouped(fn: Callable[[Any], Any], tasks: list, workers: int,
@@ -38,53 +62,43 @@ def run_grouped(fn: Callable[[Any], Any], tasks: list, workers: int,
     ``(task, failed(task, WorkerDiedError))`` is yielded (``failed=None`` raises it). The
     workers are stopped when the iteration ends or is interrupted."""
     ctx = mp.get_context("spawn")  # GL contexts do not survive fork
-    outbox = ctx.Queue()
     todo = GroupedQueue(list(enumerate(tasks)), group)
-    n = max(1, min(workers, len(tasks)))
-    inboxes = [ctx.Queue() for _ in range(n)]
-
-    def start(slot: int):
-        p = ctx.Process(target=_worker_loop, daemon=True,
-                        args=(inboxes[slot], outbox, slot, fn, initializer, initargs))
-        p.start()
-        return p
-
-    procs = [start(slot) for slot in range(n)]
-    last: list[Hashable | None] = [None] * n
+    pool = [_Worker(ctx, fn, initializer, initargs)
+            for _ in range(max(1, min(workers, len(tasks))))]
+    last: list[Hashable | None] = [None] * len(pool)
     busy: dict[int, tuple[int, Any]] = {}
 
     def submit(slot: int) -> None:
         item = todo.pop(last[slot])
         if item is not None:
             last[slot], busy[slot] = group(item[1]), item
-            inboxes[slot].put(item)
+            pool[slot].tasks.send(item[1])
 
     try:
-        for slot in range(n):
+        for slot in range(len(pool)):
             submit(slot)
         while busy:
-            try:
-                slot, _, result = outbox.get(timeout=1.0)
-            except queue.Empty:
-                for slot in [s for s in busy if not procs[s].is_alive()]:
-                    item, code = busy.pop(slot), procs[slot].exitcode
-                    inboxes[slot] = ctx.Queue()  # (the dead worker's queue may be broken)
-                    procs[slot], last[slot] = start(slot), None
+            ready = set(wait([pool[s].results for s in busy]
+                             + [pool[s].process.sentinel for s in busy]))
+            for slot in list(busy):
+                w = pool[slot]
+                if w.results not in ready and w.process.sentinel not in ready:
+                    continue
+                try:
+                    result = w.results.recv()  # (a dead worker's pipe reads end-of-file)
+                except EOFError:
+                    item = busy.pop(slot)
+                    w.stop()
+                    code = w.process.exitcode
+                    pool[slot], last[slot] = _Worker(ctx, fn, initializer, initargs), None
                     error = WorkerDiedError(f"worker process {slot} ended (exit code {code}) "
                                             "while running this task")
                     if failed is None:
                         raise error from None
                     yield item[1], failed(item[1], error)
-                    submit(slot)
-                continue
-            yield busy.pop(slot)[1], result
-            submit(slot)
+                else:
+                    yield busy.pop(slot)[1], result
+                submit(slot)
     finally:
-        for inbox, p in zip(inboxes, procs, strict=True):
-            if p.is_alive():
-                inbox.put(None)
-        for p in procs:
-            p.join(timeout=10)
-            if p.is_alive():
-                p.terminate()
-                p.join(timeout=5)
+        for w in pool:
+            w.stop()
