@@ -51,3 +51,15 @@ def models_from_args(parser: argparse.ArgumentParser, args: argparse.Namespace
         parser.error(f"--checkpoint takes NAME=PATH, got {bad[0]!r}")
     models = tuple(m.strip() for m in args.models.split(",") if m.strip())
     return models, dict(kv.split("=", 1) for kv in args.checkpoint)
+
+
+def add_parallel_args(parser: argparse.ArgumentParser, what: str, workers: int = 1) -> None:
+    """``--workers N`` (``what`` in parallel processes) and ``--ray [ADDRESS]`` (``what`` on
+    a Ray cluster; read the actor count with :func:`experiments.ray_pool.ray_actors`)."""
+    parser.add_argument("--workers", type=int, default=workers,
+                        help=f"{what} in parallel processes (with --ray: actors, if > 1; "
+                             "default one per CPU of the cluster)")
+    parser.add_argument("--ray", nargs="?", const="auto", default="", metavar="ADDRESS",
+                        help=f"{what} on a Ray cluster: auto (the cluster this machine belongs "
+                             "to; the default), local (a private one for this run), or "
+                             "HOST:PORT (needs pip install -e '.[ray]')")

@@ -15,6 +15,7 @@ import os
 import sys
 import time
 
+from experiments.cli import add_parallel_args
 from experiments.ray_dataset import HousesFailedError
 from indolayout.data.generate import generate_dataset, get_preset
 
@@ -35,13 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--preset", default="cpu", help="cpu | paper | tiny")
     p.add_argument("--out", default="data/indoscene")
     p.add_argument("--splits", default=None, help="comma-separated split keys (default: all)")
-    p.add_argument("--workers", type=int, default=1,
-                   help="houses in parallel processes (with --ray: actors, if > 1; default "
-                        "one per CPU of the cluster)")
-    p.add_argument("--ray", nargs="?", const="auto", default="", metavar="ADDRESS",
-                   help="explore the houses on a Ray cluster: auto (the cluster this machine "
-                        "belongs to; the default), local (a private one), or HOST:PORT "
-                        "(needs pip install -e '.[ray]')")
+    add_parallel_args(p, "houses")
     p.add_argument("--shard", default="0/1", help="i/N: only houses with index %% N == i")
     p.add_argument("--houses-per-split", default=None,
                    help="N for every chosen split, or key=N,key=N")
@@ -69,10 +64,10 @@ def main(argv: list[str] | None = None) -> int:
         runner = None
         if a.ray:
             from experiments.ray_dataset import ray_house_runner
-            from experiments.ray_pool import connect
+            from experiments.ray_pool import connect, ray_actors
 
             connect(a.ray)
-            runner = ray_house_runner(a.ray, a.workers if a.workers > 1 else 0)
+            runner = ray_house_runner(a.ray, ray_actors(a.workers))
         manifests = generate_dataset(cfg, a.out, keys, workers=a.workers, shard=(i, n),
                                      progress=not a.no_progress, runner=runner)
     except (ValueError, ImportError, ConnectionError, HousesFailedError) as e:

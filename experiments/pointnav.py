@@ -36,6 +36,7 @@ from agents.mappers import LEARNED, MAPPER_REGISTRY, MAPPERS, make_mapper
 from agents.navigator import POSE_ESTIMATORS, NavigatorConfig, navigator_config
 from agents.pose_estimation import needs_depth as pose_needs_depth
 from experiments.agent_names import FOLLOWER, LOCAL_POLICIES, PPO_AGENT, navigator_agent
+from experiments.cli import add_parallel_args
 from experiments.pointnav_runner import RunSpec, agent_fingerprint, run_tasks, sensors_for
 from experiments.pointnav_stats import paired_comparisons
 from experiments.pointnav_summary import cpu_summary, label, read_records, summarize
@@ -133,13 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "all: the full comparison)")
     p.add_argument("--seed", type=int, default=d.seed,
                    help="episode generation and the agents' random choices")
-    p.add_argument("--workers", type=int, default=d.workers,
-                   help="episodes in parallel processes (with --ray: actors, if > 1; "
-                        "default one per CPU of the cluster)")
-    p.add_argument("--ray", nargs="?", const="auto", default="", metavar="ADDRESS",
-                   help="run the episodes on a Ray cluster: auto (the cluster this machine "
-                        "belongs to; the default), local (a private one for this run), or "
-                        "HOST:PORT (needs pip install -e '.[ray]')")
+    add_parallel_args(p, "episodes", d.workers)
     p.add_argument("--max-steps", type=int, default=d.max_steps,
                    help="steps before an episode is cut")
     p.add_argument("--video", type=int, default=d.video, metavar="N",
@@ -444,8 +439,9 @@ def play(cfg: PointNavConfig, agents: list[str], episodes: list, spec: RunSpec,
     tasks.sort(key=lambda t: t[1]["scene_id"])  # by scene: each worker loads a scene once
     if cfg.ray:
         from experiments.ray_episodes import run_tasks_ray
+        from experiments.ray_pool import ray_actors
 
-        results = run_tasks_ray(tasks, spec, cfg.ray, cfg.workers if cfg.workers > 1 else 0)
+        results = run_tasks_ray(tasks, spec, cfg.ray, ray_actors(cfg.workers))
         bars = {None: tqdm(total=len(tasks), desc="episodes on Ray", unit="episode",
                            dynamic_ncols=True)}
     else:

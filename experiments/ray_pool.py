@@ -49,6 +49,12 @@ def connect(address: str) -> Any:
     return ray
 
 
+def ray_actors(workers: int) -> int:
+    """Actors for a ``--workers`` value given with ``--ray``: itself when above 1, else 0
+    (one per CPU of the cluster)."""
+    return workers if workers > 1 else 0
+
+
 def cluster_cpus(ray: Any) -> int:
     """CPUs of the connected cluster (all nodes)."""
     return max(1, int(ray.cluster_resources().get("CPU", 1)))
