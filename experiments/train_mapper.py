@@ -44,7 +44,8 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
                       ("batch_size", int), ("epochs", int), ("max_steps", int), ("lr", float),
                       ("seed", int), ("workers", int), ("val_every", int), ("val_samples", int),
                       ("patience", int), ("warmup_steps", int), ("encoder_weights", str),
-                      ("token_grid", int), ("init_from", str), ("augment_look", str)):
+                      ("token_grid", int), ("init_from", str), ("augment_look", str),
+                      ("attention_init", str)):
         p.add_argument("--" + name.replace("_", "-"), dest=name, type=typ, default=None)
     p.add_argument("--encoder", default=None, choices=list(ENCODERS),
                    help="RGB encoder (default resnet18)")
@@ -71,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
                                         "workers", "val_every", "val_samples", "patience",
                                         "warmup_steps", "encoder_weights", "token_grid",
                                         "encoder", "encoder_pretrained", "precision",
-                                        "init_from", "augment_look")}
+                                        "init_from", "augment_look", "attention_init")}
     if a.no_attention:
         over["attention"] = False
     if a.no_discriminator:

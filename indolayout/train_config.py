@@ -45,6 +45,7 @@ class TrainConfig:
     encoder_pretrained: bool | None = None  # None: the packaged weights where there are some
     encoder_weights: str | None = None       # a local torchvision ResNet-18 file
     token_grid: int | None = None            # IndoLayout tokens per side (None: the model's 8)
+    attention_init: str = "standard"         # IndoLayout's transformer start: standard | zero
     init_from: str | None = None  # fine-tune: start from this checkpoint's weights (same model)
     checkpoint_minutes: float = 5.0
     log_every: int = 20
@@ -75,6 +76,8 @@ class TrainConfig:
                              "--encoder resnet18 (efficientnet_lite0 loads its packaged weights)")
         if self.token_grid is not None and not MODELS[self.model].tokens:
             raise ValueError("--token-grid applies to indolayout only")
+        if self.attention_init != "standard" and not MODELS[self.model].tokens:
+            raise ValueError("--attention-init applies to indolayout only")
 
     @property
     def pretrained_encoder(self) -> bool:
@@ -99,10 +102,10 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 RESUME_KEYS = ("model", "train_split", "val_split", "input_size", "batch_size", "lr", "seed",
                "attention", "discriminator", "boundary", "augment", "weight_decay", "encoder",
-               "token_grid", "augment_look")
+               "token_grid", "augment_look", "attention_init")
 # what runs saved before a key existed were trained with
 RESUME_LEGACY: dict[str, Any] = {"encoder": "resnet18", "token_grid": None,
-                                 "augment_look": "standard"}
+                                 "augment_look": "standard", "attention_init": "standard"}
 
 
 def get_train_config(preset: str = "cpu", **overrides: Any) -> TrainConfig:
@@ -119,6 +122,8 @@ def model_config(cfg: TrainConfig) -> dict[str, Any]:
                            "encoder_pretrained": cfg.pretrained_encoder}
     if get_spec(cfg.model).tokens:
         out["attention"] = cfg.attention
+        if cfg.attention_init != "standard":
+            out["attention_init"] = cfg.attention_init
         if cfg.token_grid is not None:
             out["token_grid"] = cfg.token_grid
     return out

@@ -138,6 +138,7 @@ class IndoPointNavEnv(gym.Env):
         self._odometry = Odometry(self.noise.odometry) if self.noise.odometry > 0 else None
         self._sim = Simulator(self.config, catalog)
         self._sensors = make_sensors(sensors)
+        self._sim.depth_wanted = any(s.uses_depth for s in self._sensors)
         self.observation_space = spaces.Dict({s.uuid: s.space(self._sim) for s in self._sensors})
         self.action_space = spaces.Discrete(4)
         self._measures: list[Measure] = default_measures(self.success_distance)
@@ -285,7 +286,8 @@ class IndoPointNavEnv(gym.Env):
             self._path = nav.shortest_path(self.episode.start_position[:2],
                                            self.episode.goal_position[:2])
         a = self._sim.agent
-        return compose_frame(self._sim.frame()[0], nav, self._render_base[1], (a.x, a.y, a.yaw),
+        rgb = self._sim.frame(depth=False)[0]
+        return compose_frame(rgb, nav, self._render_base[1], (a.x, a.y, a.yaw),
                              self.episode.goal_position, self._path, self._trajectory,
                              height=max(256, self.config.height))
 

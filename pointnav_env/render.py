@@ -7,7 +7,9 @@ Deleting one ``OffscreenRenderer`` while another lives breaks the other under EG
 module never makes two. ``PYOPENGL_PLATFORM`` defaults to ``egl`` (Mesa llvmpipe on a CPU).
 
 Lighting is baked into vertex colours (:mod:`pointnav_env.scenes.lighting`) and drawn with
-flat shading: on llvmpipe this is about 3x faster than pyrender's lit shader.
+flat shading: on llvmpipe this is about 3x faster than pyrender's lit shader. Frames are drawn
+by :mod:`pointnav_env.gl_flat` (the same pixels as pyrender's loop, with less work a frame);
+``Renderer(engine="pyrender")`` keeps pyrender's loop as the reference and for multisampling.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import atexit
 import math
 import os
 import weakref
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -84,6 +87,27 @@ class _SharedGL:
     size: tuple[int, int] = (0, 0)
     samples: int = 0
     forked_with_gl: bool = False
+    generation: int = 0  # bumped with each new context: uploads from an older one are void
+    _programs: Any = None
+    _targets: dict[tuple[int, int], Any] = {}
+
+    @classmethod
+    def flat_programs(cls) -> Any:
+        """The flat engine's shader programs in the current context."""
+        if cls._programs is None:
+            from pointnav_env.gl_flat import FlatPrograms
+
+            cls._programs = FlatPrograms()
+        return cls._programs
+
+    @classmethod
+    def flat_target(cls, width: int, height: int) -> Any:
+        """The flat engine's framebuffer of this size in the current context."""
+        if (width, height) not in cls._targets:
+            from pointnav_env.gl_flat import Target
+
+            cls._targets[(width, height)] = Target(width, height)
+        return cls._targets[(width, height)]
 
     @classmethod
     def get(cls, width: int, height: int, samples: int = 0) -> Any:
@@ -102,6 +126,7 @@ class _SharedGL:
                 raise RenderError(f"{GL_HELP} (platform "
                                   f"{os.environ.get('PYOPENGL_PLATFORM')!r}: {e})") from e
             cls.size = (width, height)
+            cls.generation += 1
             atexit.register(cls.release)
         elif cls.size != (width, height):
             cls.renderer.viewport_width, cls.renderer.viewport_height = width, height
@@ -112,9 +137,14 @@ class _SharedGL:
     def release(cls) -> None:
         if cls.renderer is not None:
             try:
+                cls.renderer._platform.make_current()
+                if cls._programs is not None:
+                    cls._programs.delete()
+                for t in cls._targets.values():
+                    t.delete()
                 cls.renderer.delete()
             finally:
-                cls.renderer = None
+                cls.renderer, cls._programs, cls._targets = None, None, {}
 
 
 FORK_HELP = (
@@ -130,6 +160,7 @@ def _forget_gl_after_fork() -> None:
     start GL in the child (with a clear error) rather than hang."""
     _SharedGL.forked_with_gl = _SharedGL.renderer is not None or _SharedGL.forked_with_gl
     _SharedGL.renderer, _SharedGL.size = None, (0, 0)
+    _SharedGL._programs, _SharedGL._targets = None, {}
 
 
 os.register_at_fork(after_in_child=_forget_gl_after_fork)
@@ -153,46 +184,110 @@ def _chunk_key(obj) -> tuple[str, int]:
     return (obj.room or "", id(obj.texture) if obj.texture is not None else 0)
 
 
-def _build_pyrender_scene(scene: Scene) -> tuple[Any, list[tuple[Any, np.ndarray]]]:
-    """Upload-ready pyrender scene with baked lighting in the vertex colours.
+@dataclass
+class ChunkData:
+    """One drawable chunk: the scene's objects of one (room, texture), merged.
 
-    Geometry is merged into one mesh per (room, texture) chunk, so that chunks outside the
-    view frustum can be hidden per frame. Returns the scene and, per chunk, its node and
-    top-down bounding box (2, 2) [[x, y] min, max]."""
-    import pyrender
+    ``positions`` (N, 3) float32 world metres, ``colors`` (N, 4) float32 baked RGBA in [0, 1],
+    ``faces`` (F, 3) int64, ``uv`` (N, 2) float32 or None, ``texture`` the key of its image
+    in the chunk list's texture table (0: untextured), ``box`` (2, 2) top-down [[x, y] min,
+    max], ``center`` (3,) the bounding box's centre (for the draw order); per merged object
+    ("part"), its faces ``part_faces`` (K, 2) [first, end) and top-down box ``part_boxes``
+    (K, 2, 2), so that the flat engine can skip the parts outside the view."""
+
+    name: str
+    positions: np.ndarray
+    colors: np.ndarray
+    faces: np.ndarray
+    uv: np.ndarray | None
+    texture: int
+    box: np.ndarray
+    center: np.ndarray
+    transparent: bool
+    part_faces: np.ndarray
+    part_boxes: np.ndarray
+
+
+def scene_chunks(scene: Scene) -> tuple[list[ChunkData], dict[int, np.ndarray]]:
+    """The scene's geometry merged into one chunk per (room, texture), so that chunks
+    outside the view frustum can be skipped per frame, with lighting baked into the vertex
+    colours; and the texture table {key: (H, W, 3) uint8 image}."""
+    from pyrender.utils import format_color_array
 
     colors = baked_colors(scene)
     groups: dict[tuple[str, int], list[int]] = {}
     for i, obj in enumerate(scene.objects):
         groups.setdefault(_chunk_key(obj), []).append(i)
-    materials: dict[int, Any] = {}
-    pr = pyrender.Scene(bg_color=np.array([0.0, 0.0, 0.0, 1.0]), ambient_light=np.ones(3))
+    textures: dict[int, np.ndarray] = {}
     chunks = []
     for (_, tex_id), idx in groups.items():
-        pos = np.concatenate([np.asarray(scene.objects[i].mesh.vertices, np.float32) for i in idx])
-        offsets = np.cumsum([0] + [len(scene.objects[i].mesh.vertices) for i in idx])
-        faces = np.concatenate([np.asarray(scene.objects[i].mesh.faces, np.int64) + offsets[k]
-                                for k, i in enumerate(idx)])
-        kwargs: dict[str, Any] = {}
-        if tex_id not in materials:
-            if tex_id:
-                img = np.ascontiguousarray(scene.objects[idx[0]].texture.image[..., :3])
-                tex = pyrender.Texture(source=img, source_channels="RGB")
-                materials[tex_id] = pyrender.MetallicRoughnessMaterial(
-                    baseColorTexture=tex, baseColorFactor=np.ones(4), doubleSided=True)
-            else:
-                materials[tex_id] = pyrender.MetallicRoughnessMaterial(
-                    baseColorFactor=np.ones(4), doubleSided=True)
-        if tex_id:
-            kwargs["texcoord_0"] = np.concatenate(
-                [np.asarray(scene.objects[i].uv, np.float32) for i in idx])
-        prim = pyrender.Primitive(positions=pos, indices=faces,
-                                  color_0=np.concatenate([colors[i] for i in idx]),
-                                  material=materials[tex_id], **kwargs)
-        node = pr.add(pyrender.Mesh([prim]), name=f"chunk_{len(chunks):04d}")
-        node._indopointnav_center = 0.5 * (pos.min(0) + pos.max(0)).astype(np.float64)
-        chunks.append((node, np.stack([pos[:, :2].min(0), pos[:, :2].max(0)])))
-    return pr, chunks
+        objs = [scene.objects[i] for i in idx]
+        pos = np.concatenate([np.asarray(o.mesh.vertices, np.float32) for o in objs])
+        offsets = np.cumsum([0] + [len(o.mesh.vertices) for o in objs])
+        faces = np.concatenate([np.asarray(o.mesh.faces, np.int64) + offsets[k]
+                                for k, o in enumerate(objs)])
+        if tex_id and tex_id not in textures:
+            textures[tex_id] = np.ascontiguousarray(objs[0].texture.image[..., :3])
+        uv = (np.concatenate([np.asarray(o.uv, np.float32) for o in objs]) if tex_id
+              else None)
+        rgba = format_color_array(np.concatenate([colors[i] for i in idx]),
+                                  shape=(len(pos), 4))  # as pyrender stores COLOR_0
+        ends = np.cumsum([len(o.mesh.faces) for o in objs])
+        part_boxes = np.array([[np.asarray(o.mesh.vertices)[:, :2].min(0),
+                                np.asarray(o.mesh.vertices)[:, :2].max(0)] for o in objs])
+        chunks.append(ChunkData(
+            f"chunk_{len(chunks):04d}", pos, rgba, faces, uv, tex_id,
+            np.stack([pos[:, :2].min(0), pos[:, :2].max(0)]),
+            0.5 * (pos.min(0) + pos.max(0)).astype(np.float64),
+            bool(np.any(rgba[:, 3] != 1.0)),
+            np.stack([ends - [len(o.mesh.faces) for o in objs], ends], 1), part_boxes))
+    return chunks, textures
+
+
+def visible_ranges(part_faces: np.ndarray, shown: np.ndarray) -> list[tuple[int, int]]:
+    """Runs of consecutive shown parts as [first face, end face) ranges, in face order."""
+    out: list[tuple[int, int]] = []
+    for (a, b), s in zip(part_faces.tolist(), shown.tolist(), strict=True):
+        if not s or a == b:
+            continue
+        if out and out[-1][1] == a:
+            out[-1] = (out[-1][0], b)
+        else:
+            out.append((a, b))
+    return out
+
+
+def draw_order(chunks: list[ChunkData], show: np.ndarray, cam: np.ndarray) -> list[int]:
+    """Indices of the shown chunks in pyrender's draw order (:func:`_sorted_mesh_nodes`):
+    opaque nearest first, then transparent farthest first, ties by name."""
+    keyed = [(c.transparent, float(np.linalg.norm(c.center - cam)), c.name, i)
+             for i, c in enumerate(chunks) if show[i]]
+    solid = sorted((k for k in keyed if not k[0]), key=lambda k: (k[1], k[2]))
+    trans = sorted((k for k in keyed if k[0]), key=lambda k: (-k[1], k[2]))
+    return [k[3] for k in solid + trans]
+
+
+def _build_pyrender_scene(chunks: list[ChunkData], textures: dict[int, np.ndarray]
+                          ) -> tuple[Any, list[Any]]:
+    """A pyrender scene of the chunks (one node each, flat materials) and its nodes."""
+    import pyrender
+
+    materials: dict[int, Any] = {}
+    pr = pyrender.Scene(bg_color=np.array([0.0, 0.0, 0.0, 1.0]), ambient_light=np.ones(3))
+    nodes = []
+    for c in chunks:
+        if c.texture not in materials:
+            tex = (pyrender.Texture(source=textures[c.texture], source_channels="RGB")
+                   if c.texture else None)
+            materials[c.texture] = pyrender.MetallicRoughnessMaterial(
+                baseColorTexture=tex, baseColorFactor=np.ones(4), doubleSided=True)
+        kwargs: dict[str, Any] = {} if c.uv is None else {"texcoord_0": c.uv}
+        prim = pyrender.Primitive(positions=c.positions, indices=c.faces, color_0=c.colors,
+                                  material=materials[c.texture], **kwargs)
+        node = pr.add(pyrender.Mesh([prim]), name=c.name)
+        node._indopointnav_center = c.center
+        nodes.append(node)
+    return pr, nodes
 
 
 def _in_view(boxes: np.ndarray, x: float, y: float, yaw: float, half_fov: float) -> np.ndarray:
@@ -212,19 +307,42 @@ def _in_view(boxes: np.ndarray, x: float, y: float, yaw: float, half_fov: float)
 
 
 _OPEN_RENDERERS: weakref.WeakSet = weakref.WeakSet()  # Renderers not yet closed
+ENGINES = ("flat", "pyrender")
 
 
 def gl_resources() -> dict[str, int]:
     """What this process holds in OpenGL now: ``contexts`` (0 or 1, the shared offscreen
     renderer), ``renderers_open`` (:class:`Renderer` objects alive and not closed), and the
-    meshes and textures resident in the context (``gl_meshes``, ``gl_textures``; pyrender
-    frees those of a scene no longer drawn at the next frame). For leak checks
+    meshes and textures resident in the context (``gl_meshes``, ``gl_textures``: pyrender's,
+    which it frees at the next frame after their scene is no longer drawn, plus the flat
+    engine's, freed when their renderer changes scene or closes). For leak checks
     (``experiments.soak``)."""
     gl = _SharedGL.renderer
     inner = getattr(gl, "_renderer", None)
+    flat = [r._flat for r in list(_OPEN_RENDERERS) if r._flat is not None]
     return {"contexts": int(gl is not None), "renderers_open": len(_OPEN_RENDERERS),
-            "gl_meshes": len(getattr(inner, "_meshes", ())),
-            "gl_textures": len(getattr(inner, "_mesh_textures", ()))}
+            "gl_meshes": len(getattr(inner, "_meshes", ())) + sum(len(f.chunks) for f in flat),
+            "gl_textures": len(getattr(inner, "_mesh_textures", ()))
+            + sum(len(f.textures) for f in flat)}
+
+
+class _FlatUpload:
+    """A scene's chunks uploaded for the flat engine (:mod:`pointnav_env.gl_flat`)."""
+
+    def __init__(self, chunks: list[ChunkData], textures: dict[int, np.ndarray]) -> None:
+        from pointnav_env import gl_flat
+
+        self.textures = {k: gl_flat.upload_texture(img) for k, img in textures.items()}
+        self.chunks = [gl_flat.upload_chunk(c.positions, c.colors, c.faces, c.uv,
+                                            self.textures.get(c.texture, 0)) for c in chunks]
+        self.generation = _SharedGL.generation
+
+    def delete(self) -> None:
+        from pointnav_env import gl_flat
+
+        if _SharedGL.renderer is not None and self.generation == _SharedGL.generation:
+            gl_flat.delete_chunks(self.chunks, list(self.textures.values()))
+        self.chunks, self.textures = [], {}
 
 
 class Renderer:
@@ -235,6 +353,10 @@ class Renderer:
         hfov_deg: horizontal field of view in degrees (90 by default, as Habitat).
         camera_height: camera height above the scene's floor, metres.
         znear, zfar: clipping distances, metres; depth beyond ``zfar`` reads 0.
+        antialias: 4x multisampling (pyrender engine only).
+        engine: ``flat`` (default: :mod:`pointnav_env.gl_flat`, the same pixels as pyrender's
+            flat shading, 2-3x faster on llvmpipe) or ``pyrender`` (its own render loop; the
+            reference, and the engine for ``antialias``).
 
     The GL context is created on the first :meth:`render`, not at construction.
     """
@@ -242,21 +364,23 @@ class Renderer:
     def __init__(self, width: int = 128, height: int = 128, hfov_deg: float = HFOV_DEG,
                  camera_height: float = CAMERA_HEIGHT, znear: float = 0.02,
                  zfar: float = MAX_DEPTH, scene: Scene | None = None,
-                 antialias: bool = False) -> None:
+                 antialias: bool = False, engine: str = "flat") -> None:
         if width <= 0 or height <= 0:
             raise ValueError(f"image size must be positive, got {width} x {height}")
         if not 1.0 <= hfov_deg <= 170.0:
             raise ValueError(f"hfov_deg must be in [1, 170], got {hfov_deg}")
+        if engine not in ENGINES:
+            raise ValueError(f"unknown render engine {engine!r}; valid: {', '.join(ENGINES)}")
+        if antialias and engine == "flat":
+            engine = "pyrender"  # multisampling is pyrender's framebuffer
         self.width, self.height = int(width), int(height)
         self.hfov = math.radians(hfov_deg)
         self.camera_height = float(camera_height)
         self.znear, self.zfar = znear, zfar
         self.antialias = bool(antialias)
+        self.engine = engine
         self._scene: Scene | None = None
-        self._pr: Any = None
-        self._cam_node: Any = None
-        self._chunks: list[tuple[Any, np.ndarray]] = []
-        self._chunk_boxes = np.zeros((0, 2, 2))
+        self._drop_upload()
         self._closed = False
         _OPEN_RENDERERS.add(self)
         if scene is not None:
@@ -271,61 +395,131 @@ class Renderer:
     def set_scene(self, scene: Scene) -> None:
         """Use ``scene`` from now on (its geometry is uploaded on the next render)."""
         if scene is not self._scene:
-            self._scene, self._pr, self._cam_node, self._chunks = scene, None, None, []
+            self._release_flat()
+            self._scene = scene
+            self._drop_upload()
 
-    def _prepare(self) -> Any:
+    def _drop_upload(self) -> None:
+        self._pr: Any = None
+        self._cam_node: Any = None
+        self._nodes: list[Any] = []
+        self._chunks: list[ChunkData] = []
+        self._chunk_boxes = np.zeros((0, 2, 2))
+        self._flat: _FlatUpload | None = None
+
+    def _release_flat(self) -> None:
+        if getattr(self, "_flat", None) is not None:
+            self._flat.delete()
+            self._flat = None
+
+    def _camera(self) -> Any:
         import pyrender
 
+        yfov = 2 * math.atan(math.tan(self.hfov / 2) * self.height / self.width)
+        return pyrender.PerspectiveCamera(yfov=yfov, znear=self.znear, zfar=self.zfar,
+                                          aspectRatio=self.width / self.height)
+
+    def _prepare(self) -> None:
         if self._closed:
             raise RuntimeError("this Renderer is closed; make a new one")
         if self._scene is None:
             raise RuntimeError("no scene set; call set_scene(scene) first")
-        if self._pr is None:
-            self._pr, self._chunks = _build_pyrender_scene(self._scene.drawn())
-            self._chunk_boxes = np.array([b for _, b in self._chunks])
-            yfov = 2 * math.atan(math.tan(self.hfov / 2) * self.height / self.width)
-            cam = pyrender.PerspectiveCamera(yfov=yfov, znear=self.znear, zfar=self.zfar,
-                                             aspectRatio=self.width / self.height)
-            self._cam_node = self._pr.add(cam, pose=np.eye(4))
-        return self._pr
+        if not self._chunks:
+            self._chunks, self._textures = scene_chunks(self._scene.drawn())
+            self._chunk_boxes = np.array([c.box for c in self._chunks]).reshape(-1, 2, 2)
+            self._part_boxes = np.concatenate([c.part_boxes for c in self._chunks]
+                                              ).reshape(-1, 2, 2)
+            self._part_chunk = np.repeat(np.arange(len(self._chunks)),
+                                         [len(c.part_faces) for c in self._chunks])
+            self._part_start = np.cumsum([0] + [len(c.part_faces) for c in self._chunks])
+            self._cam = self._camera()
+        if self.engine == "pyrender" and self._pr is None:
+            self._pr, self._nodes = _build_pyrender_scene(self._chunks, self._textures)
+            self._cam_node = self._pr.add(self._cam, pose=np.eye(4))
+
+    def _half_fov(self, pitch: float) -> float | None:
+        """Half-angle (rad, with a 0.05 margin) of the top-down wedge that holds everything
+        the camera can see at this pitch; None when it is too wide to cull with."""
+        vfov_tan = math.tan(self.hfov / 2) * self.height / self.width
+        denom = math.cos(abs(pitch)) - vfov_tan * math.sin(abs(pitch))
+        if denom <= 0.1:
+            return None
+        half = math.atan(math.tan(self.hfov / 2) / denom) + 0.05
+        return half if half < math.pi / 2 - 0.05 else None
+
+    def _visible(self, boxes: np.ndarray, x: float, y: float, yaw: float, pitch: float
+                 ) -> np.ndarray:
+        half_fov = self._half_fov(pitch)
+        if half_fov is None:
+            return np.ones(len(boxes), bool)
+        return _in_view(boxes, x, y, yaw, half_fov)
 
     def render(self, x: float, y: float, yaw: float, *, pitch: float = 0.0,
-               height: float | None = None, floor_z: float | None = None
-               ) -> tuple[np.ndarray, np.ndarray]:
+               height: float | None = None, floor_z: float | None = None,
+               with_depth: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """RGB (H, W, 3) uint8 and depth (H, W) float32 metres (z-depth along the optical
-        axis, 0 where nothing is hit) from the camera of an agent at (x, y) heading ``yaw``.
+        axis, 0 where nothing is hit; None when ``with_depth`` is False and the engine can
+        skip it) from the camera of an agent at (x, y) heading ``yaw``.
 
         ``height`` overrides the camera height above the floor (metres); ``floor_z`` the
         floor's height (metres; default the scene's main floor; a storey's floor in a
         multi-storey scene)."""
-        import pyrender
-
-        pr = self._prepare()
+        self._prepare()
         floor = self._scene.floor_z if floor_z is None else floor_z
         z = floor + (self.camera_height if height is None else height)
-        pr.set_pose(self._cam_node, camera_pose_matrix(x, y, yaw, z, pitch))
-        half_fov = self.hfov / 2 + 0.05
-        if abs(pitch) < 0.3 and half_fov < math.pi / 2 - 0.05:
-            show = _in_view(self._chunk_boxes, x, y, yaw, half_fov)
-        else:
-            show = np.ones(len(self._chunks), bool)
-        for (node, _), s in zip(self._chunks, show, strict=False):
-            node.mesh.is_visible = bool(s)
+        pose = camera_pose_matrix(x, y, yaw, z, pitch)
+        show = self._visible(self._chunk_boxes, x, y, yaw, pitch)
         gl = _SharedGL.get(self.width, self.height, 4 if self.antialias else 0)
+        if self.engine == "pyrender":
+            return self._render_pyrender(gl, pose, show)
+        parts = self._visible(self._part_boxes, x, y, yaw, pitch) & show[self._part_chunk]
+        return self._render_flat(gl, pose, show, parts, with_depth)
+
+    def _render_pyrender(self, gl: Any, pose: np.ndarray, show: np.ndarray
+                         ) -> tuple[np.ndarray, np.ndarray]:
+        import pyrender
+
+        self._pr.set_pose(self._cam_node, pose)
+        for node, s in zip(self._nodes, show, strict=True):
+            node.mesh.is_visible = bool(s)
         flags = pyrender.RenderFlags.FLAT | pyrender.RenderFlags.SKIP_CULL_FACES
-        color, depth = gl.render(pr, flags=flags)
+        color, depth = gl.render(self._pr, flags=flags)
         return np.ascontiguousarray(color[..., :3]), depth.astype(np.float32, copy=False)
 
+    def _render_flat(self, gl: Any, pose: np.ndarray, show: np.ndarray, parts: np.ndarray,
+                     with_depth: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        """Draws the shown chunks in pyrender's order, each only over its parts in view
+        (triangles wholly outside the view make no fragments, so the pixels are the same)."""
+        from pointnav_env import gl_flat
+
+        gl._platform.make_current()
+        if self._flat is None or self._flat.generation != _SharedGL.generation:
+            self._flat = _FlatUpload(self._chunks, self._textures)
+        draws = []
+        for i in draw_order(self._chunks, show, pose[:3, 3]):
+            a, b = self._part_start[i], self._part_start[i + 1]
+            ranges = visible_ranges(self._chunks[i].part_faces, parts[a:b])
+            if ranges:
+                draws.append((self._flat.chunks[i], ranges))
+        P = self._cam.get_projection_matrix(width=self.width, height=self.height)
+        return gl_flat.draw(_SharedGL.flat_programs(), _SharedGL.flat_target(self.width,
+                                                                             self.height),
+                            draws, np.linalg.inv(pose), P, self.znear, self.zfar, with_depth)
+
     def close(self) -> None:
-        """Drop this renderer's scene. Safe to call twice; the shared GL context lives on
-        until the process exits (see the module docstring)."""
-        self._scene, self._pr, self._cam_node = None, None, None
+        """Drop this renderer's scene and free its uploads. Safe to call twice; the shared
+        GL context lives on until the process exits (see the module docstring)."""
+        self._release_flat()
+        self._scene = None
+        self._drop_upload()
         self._closed = True
         _OPEN_RENDERERS.discard(self)
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        state["_pr"], state["_cam_node"], state["_chunks"] = None, None, []  # GL objects
+        for k in ("_pr", "_cam_node", "_flat"):  # GL objects
+            state[k] = None
+        state["_nodes"], state["_chunks"], state["_textures"] = [], [], {}
         return state
 
     def __setstate__(self, state: dict) -> None:

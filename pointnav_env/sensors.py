@@ -29,6 +29,7 @@ class Sensor:
     """Base class: subclasses set ``uuid`` and implement ``space`` and ``observe``."""
 
     uuid: str = ""
+    uses_depth: bool = False  # reads the depth frame (so the simulator reads it back)
 
     def space(self, sim: Simulator) -> spaces.Box:
         raise NotImplementedError
@@ -44,11 +45,12 @@ class RGBSensor(Sensor):
         return spaces.Box(0, 255, (sim.config.height, sim.config.width, 3), np.uint8)
 
     def observe(self, sim, episode):
-        return sim.frame()[0].copy()  # the frame is cached per pose; callers keep their copy
+        return sim.frame(depth=False)[0].copy()  # cached per pose; callers keep their copy
 
 
 class DepthSensor(Sensor):
     uuid = "depth"
+    uses_depth = True
 
     def space(self, sim):
         return spaces.Box(0.0, MAX_DEPTH, (sim.config.height, sim.config.width, 1), np.float32)
@@ -119,6 +121,7 @@ class VisibleMapSensor(Sensor):
     """The visible-only layout projected from the depth image (what ANS predicts)."""
 
     uuid = "visible_map"
+    uses_depth = True
 
     def space(self, sim):
         return spaces.Box(0, 2, (LOCAL_MAP_SIZE, LOCAL_MAP_SIZE), np.uint8)

@@ -127,7 +127,10 @@ class Simulator:
         self._bundle: SceneBundle | None = None
         self.agent = AgentState(0.0, 0.0, 0.0)
         self.estimated_pose: np.ndarray | None = None  # (x, y, yaw) odometry, when noisy
-        self._frame: tuple[np.ndarray, np.ndarray] | None = None
+        self._frame: tuple[np.ndarray, np.ndarray | None] | None = None
+        # whether frames read depth back even for callers that only ask for RGB (the env
+        # sets it from its sensors, so that an RGB + depth observation renders once)
+        self.depth_wanted = True
 
     # --- scene ------------------------------------------------------------------------
     def _new_cache(self) -> BundleCache:
@@ -206,13 +209,15 @@ class Simulator:
         return MoveResult(0.0, False)
 
     # --- sensing ----------------------------------------------------------------------
-    def frame(self) -> tuple[np.ndarray, np.ndarray]:
+    def frame(self, depth: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """RGB (H, W, 3) uint8 and depth (H, W) float32 metres at the current pose, rendered
-        once per pose."""
-        if self._frame is None:
+        once per pose. With ``depth`` False the depth may be None (not read back, unless
+        ``depth_wanted``)."""
+        if self._frame is None or (depth and self._frame[1] is None):
             self.bundle  # noqa: B018  (make sure the scene is loaded into the renderer)
             a = self.agent
-            self._frame = self.renderer.render(a.x, a.y, a.yaw, floor_z=self.bundle.floor_z)
+            self._frame = self.renderer.render(a.x, a.y, a.yaw, floor_z=self.bundle.floor_z,
+                                               with_depth=depth or self.depth_wanted)
         return self._frame
 
     def geodesic_to(self, goal_xy) -> float:

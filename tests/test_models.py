@@ -202,3 +202,20 @@ def test_registry_entries_describe_their_models():
     assert set(LEARNED) == set(MODELS)
     with pytest.raises(ValueError, match="valid models"):
         get_spec("unet")
+
+
+def test_zero_init_attention_starts_as_the_identity_and_then_learns():
+    from indolayout.models.indolayout_net import TransformerBlock
+
+    torch.manual_seed(0)
+    x = torch.randn(2, 64, 128)
+    zero = TransformerBlock(128, 4, 64, init="zero")
+    assert torch.equal(zero(x), x)  # both branch scales 0, positions only in the query/key
+    assert not torch.equal(TransformerBlock(128, 4, 64)(x), x)
+    loss = (zero(x) - x.roll(1, dims=1)).pow(2).mean()
+    loss.backward()  # the scales get a gradient at once, so the branches can open
+    assert zero.scale_attn.grad.abs().sum() > 0 and zero.scale_mlp.grad.abs().sum() > 0
+    m = build_model("indolayout", attention_init="zero")
+    assert m.transformer.zero_init and not build_model("indolayout").transformer.zero_init
+    with pytest.raises(ValueError, match="unknown attention_init 'half'"):
+        build_model("indolayout", attention_init="half")

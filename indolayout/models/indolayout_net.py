@@ -32,6 +32,11 @@ from indolayout.models.encoders import build_encoder, check_encoder
 LAYOUT_SIZE = 128
 FEATURE_STRIDES = (16, 32, 64)
 LEGACY_DECODER_CHANNELS = (128, 128, 64, 64, 32, 32, 16)
+# "standard": both residual branches and the positional embedding act from the first step
+# (the shipped weights); "zero": the block starts as the identity -- per-channel branch scales
+# (LayerScale) start at 0 and the positional embedding enters the attention's input only --
+# so a pretrained encoder's features reach the decoder unchanged until attention has learned
+ATTENTION_INITS = ("standard", "zero")
 
 
 @dataclass(frozen=True)
@@ -46,9 +51,13 @@ class IndoLayoutConfig:
     encoder: str = "resnet18"          # see indolayout.models.encoders
     encoder_pretrained: bool = False   # initialise the encoder with its packaged weights
     token_grid: int = 8                # tokens per side (the thesis: 8 x 8)
+    attention_init: str = "standard"   # how the transformer block starts: ATTENTION_INITS
 
     def __post_init__(self) -> None:
         check_encoder(self.encoder, self.encoder_pretrained)
+        if self.attention_init not in ATTENTION_INITS:
+            raise ValueError(f"unknown attention_init {self.attention_init!r}; valid: "
+                             f"{', '.join(ATTENTION_INITS)}")
         g = self.token_grid
         if g < 1 or LAYOUT_SIZE % g or g & (g - 1):
             raise ValueError(f"token_grid must be a power of two <= {LAYOUT_SIZE}, got {g}")
@@ -81,9 +90,13 @@ class IndoLayoutConfig:
 
 
 class TransformerBlock(nn.Module):
-    """Pre-norm multi-head self-attention and MLP, each with a residual, over tokens (B, N, C)."""
+    """Pre-norm multi-head self-attention and MLP, each with a residual, over tokens (B, N, C).
 
-    def __init__(self, channels: int, heads: int, tokens: int) -> None:
+    ``init="zero"``: each branch's output is scaled per channel by a learned vector that
+    starts at 0, and the positional embedding is added to the attention's input instead of
+    the residual stream, so the block is the identity at initialisation."""
+
+    def __init__(self, channels: int, heads: int, tokens: int, init: str = "standard") -> None:
         super().__init__()
         self.pos = nn.Parameter(torch.zeros(1, tokens, channels))
         nn.init.trunc_normal_(self.pos, std=0.02)
@@ -92,17 +105,31 @@ class TransformerBlock(nn.Module):
         self.norm2 = nn.LayerNorm(channels)
         self.mlp = nn.Sequential(nn.Linear(channels, 2 * channels), nn.GELU(),
                                  nn.Linear(2 * channels, channels))
+        self.zero_init = init == "zero"
+        if self.zero_init:
+            self.scale_attn = nn.Parameter(torch.zeros(channels))
+            self.scale_mlp = nn.Parameter(torch.zeros(channels))
+
+    def _attention_input(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(residual stream, normalised attention input), both (B, N, C)."""
+        if self.zero_init:
+            return x, self.norm1(x + self.pos)
+        x = x + self.pos
+        return x, self.norm1(x)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        x = x + self.pos
-        h = self.norm1(x)
-        x = x + self.attn(h, h, h, need_weights=False)[0]
+        x, h = self._attention_input(x)
+        a = self.attn(h, h, h, need_weights=False)[0]
+        if self.zero_init:
+            x = x + self.scale_attn * a
+            return x + self.scale_mlp * self.mlp(self.norm2(x))
+        x = x + a
         return x + self.mlp(self.norm2(x))
 
     def attention_weights(self, x: torch.Tensor) -> torch.Tensor:
         """Tokens (B, N, C), as :meth:`forward` takes them -> the head-averaged attention
         (B, N, N) of its self-attention (row: query, column: key; rows sum to 1)."""
-        h = self.norm1(x + self.pos)
+        h = self._attention_input(x)[1]
         return self.attn(h, h, h, need_weights=True, average_attn_weights=True)[1]
 
 
@@ -128,8 +155,8 @@ class IndoLayout(nn.Module):
                                               padding=1, bias=False),
                                     nn.BatchNorm2d(c.token_channels), nn.ReLU(inplace=True),
                                     *pool)
-        self.transformer = (TransformerBlock(c.token_channels, c.heads, c.grid ** 2)
-                            if c.attention else None)
+        self.transformer = (TransformerBlock(c.token_channels, c.heads, c.grid ** 2,
+                                             c.attention_init) if c.attention else None)
         stages = int(math.log2(LAYOUT_SIZE // c.grid))
         chans = [c.token_channels, *c.decoder_channels]
         chans = (chans + [chans[-1]] * stages)[:stages + 1]
