@@ -24,6 +24,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from experiments.layout_figures import qualitative_grid, timing_rows
 from experiments.report import write_table
 from indolayout.checkpoints import load_checkpoint
@@ -74,8 +76,8 @@ def cached_eval(ckpt: Path, split: str, a: argparse.Namespace) -> dict[str, Any]
     cache = Path(a.out) / "cache" / f"{key}.json"
     if cache.exists():
         res = json.loads(cache.read_text())
-        if "near_wall_recall" in res["metrics"]:  # older caches predate the metric
-            return res
+        if "near_wall_recall" in res["metrics"] and "frame_counts" in res:  # (older caches
+            return res                                                     # predate these)
     model, blob = load_checkpoint(ckpt)
     ds = IndoSceneDataset(a.data, split, image_size=model.config.input_size)
     network = (load_network(blob["class"], model, ckpt) if a.backend == "onnxruntime"
@@ -147,18 +149,56 @@ def comparison_notes(rows: list[dict[str, Any]]) -> str:
             f"ANS RGB = {d2:+.2f} mIoU (thesis, on Gibson 4+: +6.36 and +24.24).")
 
 
+SEED_SUFFIXES = ("", "_seed1", "_seed2")
+
+
 def ablation(a: argparse.Namespace) -> list[dict[str, Any]]:
+    """Table 6.2: per variant its seed-0 run's metrics, the mIoU of every seed found
+    (``<run>``, ``<run>_seed1``, ...) with their spread, and the change in mIoU against the
+    base on the same frames with a paired per-frame bootstrap interval (seed-0 runs)."""
+    from indolayout.metrics import paired_miou_bootstrap, pooled_miou
+
+    evals = {}
+    for _, run in ABLATION:
+        evals[run] = [cached_eval(p, "main/val", a) for p in _seed_checkpoints(run, a)]
+    base = np.array(evals[ABLATION[0][1]][0]["frame_counts"])
     rows = []
     for label, run in ABLATION:
-        res = cached_eval(checkpoint_for(run, a), "main/val", a)
-        rows.append({"variant": label, "run": run, **res["metrics"]})
-    write_table(a.out, "ablation", rows, ["variant", *METRIC_COLS], _config(a),
+        seeds = [100 * r["metrics"]["iou_mean"] for r in evals[run]]
+        counts = np.array(evals[run][0]["frame_counts"])
+        if abs(100 * pooled_miou(counts) - seeds[0]) > 1e-6:
+            raise RuntimeError(f"{run}: per-frame counts disagree with the cached mIoU; "
+                               f"delete {Path(a.out) / 'cache'} and rerun")
+        change = ({k: 100 * v if k != "p_value" else v for k, v in
+                   paired_miou_bootstrap(counts, base, seed=0).items()}
+                  if run != ABLATION[0][1] else {})
+        rows.append({"variant": label, "run": run, **evals[run][0]["metrics"],
+                     "seeds": len(seeds), "miou_seeds": [round(x, 2) for x in seeds],
+                     "seed_spread": round(max(seeds) - min(seeds), 2),
+                     "vs_base": round(change["diff"], 2) if change else "",
+                     "vs_base_ci": f"[{change['lo']:+.2f}, {change['hi']:+.2f}]" if change
+                     else "", "vs_base_p": round(change["p_value"], 4) if change else ""})
+    cols = ["variant", *METRIC_COLS, "miou_seeds", "seed_spread", "vs_base", "vs_base_ci",
+            "vs_base_p"]
+    write_table(a.out, "ablation", rows, cols, _config(a),
                 "IndoLayout ablation on main/val (Table 6.2), in %",
-                ["variant", *METRIC_HEADERS], percent=METRIC_COLS,
+                ["variant", *METRIC_HEADERS, "mIoU per seed", "seed spread",
+                 "mIoU vs base", "95 % CI", "p"], percent=METRIC_COLS,
                 notes="Each row adds one component to the base encoder-decoder (no attention, "
-                      "no discriminator, no boundary loss); 'all' has the three. Same data, "
-                      "seed and schedule. Thesis mIoU: 58.34, 58.75, 59.4, 60.51, 63.45.")
+                      "no discriminator, no boundary loss); 'all' has the three. Same data and "
+                      "schedule; the metric columns are the seed-0 run's. 'mIoU vs base': the "
+                      "seed-0 run against the seed-0 base on the same frames, with a paired "
+                      "bootstrap over frames (2,000 resamples; frames of one house are "
+                      "correlated, so the interval is optimistic); 'seed spread': max - min "
+                      "over the seeds trained. Thesis mIoU: 58.34, 58.75, 59.4, 60.51, 63.45.")
     return rows
+
+
+def _seed_checkpoints(run: str, a: argparse.Namespace) -> list[Path]:
+    """The run's seed-0 checkpoint and those of its other seeds that exist in --runs."""
+    first = checkpoint_for(run, a)
+    extra = [Path(a.runs) / f"{run}{s}" / "best.pt" for s in SEED_SUFFIXES[1:]] if a.runs else []
+    return [first, *[p for p in extra if p.exists()]]
 
 
 def amodal(a: argparse.Namespace) -> list[dict[str, Any]]:

@@ -4,11 +4,16 @@
     python -m experiments.train_suite --suite ablation   # base, +boundary, +disc, +attention, all
     python -m experiments.train_suite --suite ablation --encoder efficientnet_lite0 \
         --precision fp32 --max-steps 400 --runs runs/ablation_effl0   # Table 6.2, shipped encoder
+    python -m experiments.train_suite --suite ablation_seeds --encoder efficientnet_lite0 \
+        --token-grid 8 --precision fp32 --epochs 3 --val-split main/select \
+        --attention-init zero --runs runs/ablation_full   # Table 6.2 at the shipped budget
 
 Each run goes to ``<runs>/<run name>`` with the ``cpu`` preset (or ``--preset``) and the
 options given (the same for every run of the suite, so the rows differ only in their switches);
 finished runs (with ``summary.json``) are skipped and interrupted ones resume. The ablation's
-"all" row is its ``indolayout`` run, the same config as the models suite's."""
+"all" row is its ``indolayout`` run, the same config as the models suite's. ``ablation_seeds``
+adds a second seed of the base and of the full model (7 runs); ``--attention-init`` applies to
+the runs with attention only."""
 
 from __future__ import annotations
 
@@ -29,6 +34,10 @@ SUITES: dict[str, dict[str, dict]] = {
         "indolayout": {},
     },
 }
+SUITES["ablation_seeds"] = {**SUITES["ablation"],
+                            "ablation_base_seed1": {**SUITES["ablation"]["ablation_base"],
+                                                    "seed": 1},
+                            "indolayout_seed1": {"seed": 1}}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -43,9 +52,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--epochs", type=int, default=None, help="every run's budget (preset's)")
     p.add_argument("--max-steps", type=int, default=None,
                    help="every run's budget in steps (the schedule ends there)")
+    p.add_argument("--token-grid", type=int, default=None, help="IndoLayout tokens per side")
+    p.add_argument("--val-split", default=None,
+                   help="the split that picks best.pt (a held-out part of train, e.g. "
+                        "main/select, keeps val for reporting)")
+    p.add_argument("--attention-init", default=None, help="standard | zero (runs with attention)")
     a = p.parse_args(argv)
     common = {"encoder": a.encoder, "precision": a.precision, "epochs": a.epochs,
-              "max_steps": a.max_steps}
+              "max_steps": a.max_steps, "token_grid": a.token_grid, "val_split": a.val_split}
     for suite in a.suite or ["models", "ablation"]:
         for run, over in SUITES[suite].items():
             if a.only and run not in a.only.split(","):
@@ -54,7 +68,8 @@ def main(argv: list[str] | None = None) -> int:
             if (out / "summary.json").exists():
                 print(f"{run}: done already ({out / 'summary.json'})")
                 continue
-            cfg = get_train_config(a.preset, data_root=a.data,
+            init = a.attention_init if over.get("attention", True) else None
+            cfg = get_train_config(a.preset, data_root=a.data, attention_init=init,
                                    **{"model": "indolayout", **common, **over})
             print(f"{run}: {train(cfg, out)}")
     return 0

@@ -43,7 +43,8 @@ def evaluate_model(name: str, model: nn.Module, dataset: IndoSceneDataset, *,
 
     Returns ``{"metrics": LayoutMetrics.compute() and NearWallRecall.compute() against
     batch[target], "calibration": the expected calibration error of the occupied and free
-    probabilities (:class:`~indolayout.calibration.Calibration`), "amodal":
+    probabilities (:class:`~indolayout.calibration.Calibration`), "frame_counts": per frame
+    and class, [TP, FP, FN] (:meth:`LayoutMetrics.frame_counts`, for paired tests), "amodal":
     AmodalAccuracy.compute() (only for target "layout")}``; values in [0, 1]. ``network``: the
     model's ONNX Runtime session (:func:`indolayout.onnx_backend.load_network`) runs the
     network instead of PyTorch (fp32; ``bf16`` is then ignored)."""
@@ -73,7 +74,8 @@ def evaluate_model(name: str, model: nn.Module, dataset: IndoSceneDataset, *,
             amodal.update(pred, truth, batch["visible"].numpy())
     model.train(was_training)
     out: dict[str, Any] = {"metrics": {**metrics.compute(), **near.compute()},
-                           "calibration": calibration.summary()}
+                           "calibration": calibration.summary(),
+                           "frame_counts": metrics.frame_counts().tolist()}
     if target == "layout" and getattr(dataset, "with_visible", False):
         out["amodal"] = amodal.compute()
     return out
@@ -96,6 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     res = evaluate_model(
         blob["class"], model, ds, batch_size=a.batch_size, max_samples=a.max_samples, progress=True
     )
+    res.pop("frame_counts")
     json.dump(res, sys.stdout, indent=2)
     print()
     return 0

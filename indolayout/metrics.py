@@ -59,6 +59,7 @@ class LayoutMetrics:
     _pos: dict = field(default_factory=lambda: {c: np.zeros(BINS, np.int64) for c in CLASSES})
     _neg: dict = field(default_factory=lambda: {c: np.zeros(BINS, np.int64) for c in CLASSES})
     _ssim: list = field(default_factory=list)
+    _frames: list = field(default_factory=list)  # per sample: (classes, [tp, fp, fn])
 
     def update(self, pred: np.ndarray, target: np.ndarray, probs: np.ndarray | None = None
                ) -> None:
@@ -72,10 +73,12 @@ class LayoutMetrics:
             probs = None if probs is None else np.asarray(probs)[None]
         h, w = target.shape[-2:]
         d = self.boundary_d or max(1, int(round(0.02 * np.hypot(h, w))))
-        for name, c in CLASSES.items():
+        per_frame = np.zeros((len(pred), len(CLASSES), 3), np.int64)
+        for k, (name, c) in enumerate(CLASSES.items()):
             p, t = pred == c, target == c
-            tp = int((p & t).sum())
-            self._counts[name] += [tp, int((p & ~t).sum()), int((~p & t).sum())]
+            per_frame[:, k] = np.stack([(p & t).sum((1, 2)), (p & ~t).sum((1, 2)),
+                                        (~p & t).sum((1, 2))], 1)
+            self._counts[name] += per_frame[:, k].sum(0)
             for pi, ti in zip(p, t, strict=False):
                 bp, bt = boundary_band(pi, d), boundary_band(ti, d)
                 self._bnd[name] += [int((bp & bt).sum()), int((bp | bt).sum())]
@@ -83,9 +86,15 @@ class LayoutMetrics:
                 s = np.clip((np.asarray(probs)[:, c] * BINS).astype(np.int64), 0, BINS - 1)
                 self._pos[name] += np.bincount(s[t], minlength=BINS)
                 self._neg[name] += np.bincount(s[~t], minlength=BINS)
+        self._frames.extend(per_frame)
         for pi, ti in zip(pred, target, strict=False):
             self._ssim.append(structural_similarity(pi.astype(np.float64) / 2,
                                                     ti.astype(np.float64) / 2, data_range=1.0))
+
+    def frame_counts(self) -> np.ndarray:
+        """(samples, 2, 3) int64: per sample, per class (occupied, free), [TP, FP, FN] cells;
+        summed over samples they give :meth:`compute`'s IoU (see :func:`pooled_miou`)."""
+        return np.array(self._frames, np.int64).reshape(-1, len(CLASSES), 3)
 
     def compute(self) -> dict[str, float]:
         """Metrics in [0, 1]: ``iou_occupied``, ``iou_free``, ``iou_mean``, ``f1_*``,
@@ -183,3 +192,30 @@ class NearWallRecall:
         """``{"near_wall_recall": TP / N or nan, "near_wall_cells": N}``."""
         return {"near_wall_recall": self._tp / self._n if self._n else float("nan"),
                 "near_wall_cells": self._n}
+
+
+def pooled_miou(counts: np.ndarray) -> np.ndarray:
+    """Mean over the classes of the pooled IoU: ``counts`` (..., samples, 2, 3) [TP, FP, FN]
+    -> (...) in [0, 1], the same number as :meth:`LayoutMetrics.compute`'s ``iou_mean``."""
+    c = np.asarray(counts).sum(-3)
+    iou = c[..., 0] / np.maximum(c.sum(-1), 1)
+    return iou.mean(-1)
+
+
+def paired_miou_bootstrap(counts_a: np.ndarray, counts_b: np.ndarray, n_boot: int = 2000,
+                          level: float = 0.95, seed: int = 0) -> dict[str, float]:
+    """mIoU(a) - mIoU(b) on the same frames (``counts`` (samples, 2, 3) each, frame for
+    frame), with a percentile interval and a two-sided p-value from resampling the frames
+    (both models keep the same resampled frames; frames of one house are correlated, so the
+    interval is optimistic)."""
+    a, b = np.asarray(counts_a), np.asarray(counts_b)
+    if a.shape != b.shape or a.ndim != 3:
+        raise ValueError(f"paired counts need the same frames, got {a.shape} and {b.shape}")
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(a), (n_boot, len(a)))
+    d = pooled_miou(a[idx]) - pooled_miou(b[idx])
+    q = (1.0 - level) / 2.0
+    diff = float(pooled_miou(a) - pooled_miou(b))
+    p = 1.0 if np.all(d == 0) else float(min(1.0, 2 * min((d <= 0).mean(), (d >= 0).mean())))
+    return {"diff": diff, "lo": float(np.quantile(d, q)), "hi": float(np.quantile(d, 1 - q)),
+            "p_value": p}

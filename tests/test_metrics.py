@@ -116,3 +116,29 @@ def test_near_wall_recall_counts_only_cells_within_the_radius():
     out = m.compute()
     assert out["near_wall_cells"] == 30 and out["near_wall_recall"] == pytest.approx(10 / 30)
     assert np.isnan(NearWallRecall().compute()["near_wall_recall"])
+
+
+def test_frame_counts_pool_to_the_table_miou_and_pair_frame_for_frame():
+    from indolayout.metrics import LayoutMetrics, paired_miou_bootstrap, pooled_miou
+
+    rng = np.random.default_rng(0)
+    truth = rng.integers(0, 3, (12, 16, 16))
+    good = np.where(rng.random(truth.shape) < 0.8, truth, rng.integers(0, 3, truth.shape))
+    bad = np.where(rng.random(truth.shape) < 0.5, truth, rng.integers(0, 3, truth.shape))
+    m = LayoutMetrics()
+    m.update(good[:5], truth[:5])
+    m.update(good[5:], truth[5:])
+    counts = m.frame_counts()
+    assert counts.shape == (12, 2, 3)
+    # by hand: frame 3, occupied: TP, FP, FN
+    p, t = good[3] == 1, truth[3] == 1
+    assert counts[3, 0].tolist() == [(p & t).sum(), (p & ~t).sum(), (~p & t).sum()]
+    assert abs(pooled_miou(counts) - m.compute()["iou_mean"]) < 1e-12
+    mb = LayoutMetrics()
+    mb.update(bad, truth)
+    res = paired_miou_bootstrap(counts, mb.frame_counts(), n_boot=500)
+    assert res["lo"] <= res["diff"] <= res["hi"] and res["lo"] > 0 and res["p_value"] < 0.01
+    same = paired_miou_bootstrap(counts, counts, n_boot=50)
+    assert same["diff"] == same["lo"] == same["hi"] == 0 and same["p_value"] == 1.0
+    with pytest.raises(ValueError, match="same frames"):
+        paired_miou_bootstrap(counts, counts[:5])

@@ -84,7 +84,8 @@ def test_visible_ranges_merge_runs_in_face_order():
 
     faces = np.array([[0, 4], [4, 9], [9, 9], [9, 12], [12, 20]])
     assert visible_ranges(faces, np.array([1, 1, 1, 0, 1], bool)) == [(0, 9), (12, 20)]
-    assert visible_ranges(faces, np.array([0, 1, 0, 1, 1], bool)) == [(4, 20)]  # the hidden part is empty
+    # the hidden part between two shown ones is empty, so they merge
+    assert visible_ranges(faces, np.array([0, 1, 0, 1, 1], bool)) == [(4, 20)]
     assert visible_ranges(faces, np.zeros(5, bool)) == []
 
 

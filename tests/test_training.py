@@ -293,3 +293,26 @@ def test_train_mapper_cli_passes_every_flag_to_the_config(runs, toy_layout_root,
                               "--max-steps", "1", "--lr", "0.0002", "--no-progress"]) == 0
     cfg = json.loads((out / "config.json").read_text())["train_config"]
     assert cfg["init_from"] == str(src) and cfg["max_steps"] == 1 and cfg["lr"] == 2e-4
+
+
+def test_ablation_seeds_suite_configs(monkeypatch, tmp_path):
+    """Seven runs; the second seeds are the base and the full model; --attention-init only
+    reaches the runs that have attention; the shared options reach every run."""
+    from experiments import train_suite
+
+    seen = {}
+    monkeypatch.setattr(train_suite, "train",
+                        lambda cfg, out: seen.setdefault(Path(out).name, cfg) and "ok")
+    assert train_suite.main(["--suite", "ablation_seeds", "--runs", str(tmp_path),
+                             "--attention-init", "zero", "--val-split", "main/select",
+                             "--token-grid", "8", "--epochs", "3"]) == 0
+    assert sorted(seen) == sorted(["ablation_base", "ablation_boundary", "ablation_discriminator",
+                                   "ablation_attention", "indolayout", "ablation_base_seed1",
+                                   "indolayout_seed1"])
+    assert {k: c.seed for k, c in seen.items() if c.seed} == {"ablation_base_seed1": 1,
+                                                             "indolayout_seed1": 1}
+    with_attention = {k for k, c in seen.items() if c.attention}
+    assert with_attention == {"ablation_attention", "indolayout", "indolayout_seed1"}
+    assert all((c.attention_init == "zero") == c.attention for c in seen.values())
+    assert all(c.val_split == "main/select" and c.token_grid == 8 and c.epochs == 3
+               for c in seen.values())
