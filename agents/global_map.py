@@ -156,6 +156,33 @@ def probs_to_channels(probs: np.ndarray) -> np.ndarray:
     return np.stack([occ, explored]).astype(np.float32, copy=False)
 
 
+def classes_to_channels(classes: np.ndarray) -> np.ndarray:
+    """A class map (H, W) {0 unknown, 1 occupied, 2 free} -> (2, H, W) float32 channels, the
+    same values as ``probs_to_channels`` of its one-hot probabilities (the oracle mapper's)
+    without building them: P(explored) = 1 off unknown, P(occ | explored) = 1 on occupied."""
+    c = np.asarray(classes)
+    if c.ndim != 2:
+        raise ValueError(f"a class map must be (H, W), got shape {c.shape}")
+    return np.stack([c == 1, c != 0]).astype(np.float32)
+
+
+def mark_trail(visited: np.ndarray, grid: GridSpec, a: np.ndarray, b: np.ndarray,
+               value: int | None = None) -> None:
+    """Mark in the bool ``visited`` grid the cells the agent's centre crossed from ``a`` to
+    ``b`` (m, the grid's frame), a line one cell wide, in place: as ANS / OccAnt keep their
+    visited map, only where the centre has been is the centre known to fit (a disk of the
+    body radius would free cells the body touched, up to obstacles). ``value``: OR this bit
+    mask into an integer grid instead."""
+    ca, cb = grid.world_to_cell(np.asarray(a)), grid.world_to_cell(np.asarray(b))
+    n = int(np.abs(cb - ca).max()) + 1
+    cells = np.rint(ca + np.linspace(0.0, 1.0, n)[:, None] * (cb - ca)).astype(int)
+    cells = cells[grid.contains(cells)]
+    if value is None:
+        visited[cells[:, 0], cells[:, 1]] = True
+    else:
+        visited[cells[:, 0], cells[:, 1]] |= value
+
+
 def _check_local(local_channels: np.ndarray) -> np.ndarray:
     """Validate a (2, n, n) local map and return it as float32."""
     loc = np.asarray(local_channels, dtype=np.float32)
@@ -280,12 +307,20 @@ def register(global_map: np.ndarray, local_channels: np.ndarray, pose: Pose,
     """
     _check_global(global_map, cfg)
     out = global_map if inplace else global_map.copy()
+    register_into(out, local_channels, pose, cfg)
+    return out
+
+
+def register_into(global_map: np.ndarray, local_channels: np.ndarray, pose: Pose,
+                  cfg: GlobalMapConfig) -> tuple[slice, slice] | None:
+    """:func:`register` in place; returns the (rows, cols) window it changed (None: the
+    local map fell outside the global one)."""
     reg = register_window(local_channels, pose, cfg)
     if reg is None:
-        return out
+        return None
     (r0, r1, c0, c1), new, covered = reg
-    out[:, r0:r1, c0:c1] = aggregate(out[:, r0:r1, c0:c1], new, covered, cfg)
-    return out
+    global_map[:, r0:r1, c0:c1] = aggregate(global_map[:, r0:r1, c0:c1], new, covered, cfg)
+    return slice(r0, r1), slice(c0, c1)
 
 
 # --- queries --------------------------------------------------------------------------------

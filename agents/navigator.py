@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agents.collision_marks import collision_patch_cells, mark_collision_patch
-from agents.global_map import global_grid, probs_to_channels, register
+from agents.global_map import global_grid, mark_trail, probs_to_channels, register
 from agents.local_policy import (
     MOVE_FORWARD,
     TURN_LEFT,
@@ -167,20 +167,9 @@ class Navigator:
         st.last_local_map = local
         register(st.global_map, probs_to_channels(local), tuple(st.pose), self.config.map,
                  inplace=True)
-        self._mark_trail(st.visited, st.trail_xy if st.trail_xy is not None else st.pose[:2],
-                         st.pose[:2])
+        mark_trail(st.visited, self.grid,
+                   st.trail_xy if st.trail_xy is not None else st.pose[:2], st.pose[:2])
         st.trail_xy = st.pose[:2].copy()
-
-    def _mark_trail(self, mask: np.ndarray, a: np.ndarray, b: np.ndarray) -> None:
-        """Mark the cells the agent's centre crossed from ``a`` to ``b`` (m, start frame), a
-        line one cell wide, as ANS / OccAnt keep their visited map: only where the centre has
-        been is the centre known to fit (a disk of the body radius would free cells the body
-        touched, up to obstacles)."""
-        ca, cb = self.grid.world_to_cell(np.asarray(a)), self.grid.world_to_cell(np.asarray(b))
-        n = int(np.abs(cb - ca).max()) + 1
-        cells = np.rint(ca + np.linspace(0.0, 1.0, n)[:, None] * (cb - ca)).astype(int)
-        cells = cells[self.grid.contains(cells)]
-        mask[cells[:, 0], cells[:, 1]] = True
 
     # --- collisions -----------------------------------------------------------------------
     def _check_collision(self, pose: np.ndarray, sensed: np.ndarray) -> None:

@@ -1,11 +1,15 @@
-"""Benchmark of the render-free IndoWaypoint-v0: env steps per second on one core.
+"""Benchmark of the render-free envs, IndoWaypoint-v0 and IndoMapNav-v0: env steps per
+second on one core.
 
-``python -m experiments.bench_waypoint [--steps 50000] [--out results/bench_waypoint.json]``
+``python -m experiments.bench_waypoint [--steps 50000] [--mapnav-steps 5000]
+[--out results/bench_waypoint.json]``
 
 Measures one env in this process (one core: torch is not involved) with random actions,
 resets counted in the time, with actuation noise off and on; then the same loop with the
 shipped PPO local policy choosing the actions (env + policy inference, batch of one), when
-that policy exists. The issue's target is 2,000+ env steps/s per core.
+that policy exists. IndoWaypoint-v0's target is 2,000+ env steps/s per core. Then
+IndoMapNav-v0 (agents.mapnav_env: the registered map, both crops) with random motions
+(forward-biased, no STOP), noise off and on (actuation and odometry); its target is 3,000.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from pointnav_env.provenance import provenance, write_json
 class WaypointBenchConfig:
     steps: int = 50_000
     policy_steps: int = 5_000
+    mapnav_steps: int = 5_000
     split: str = "val"
     num_scenes: int = 5
     seed: int = 0
@@ -67,6 +72,23 @@ def run(cfg: WaypointBenchConfig) -> dict:
         out["ppo_policy_noise_1"] = _loop(
             env, cfg.policy_steps, lambda o: int(model.predict(o, deterministic=True)[0]),
             "shipped PPO policy")
+    out.update(_mapnav(cfg, rng))
+    return out
+
+
+def _mapnav(cfg: WaypointBenchConfig, rng: np.random.Generator) -> dict:
+    import gymnasium as gym
+
+    import agents  # noqa: F401  (registers IndoMapNav-v0)
+
+    out = {}
+    for noise in (0.0, 1.0):
+        env = gym.make("IndoMapNav-v0", split=cfg.split, num_scenes=cfg.num_scenes,
+                       actuation_noise=noise, odometry_noise=noise)
+        out[f"mapnav_random_noise_{noise:g}"] = _loop(
+            env, cfg.mapnav_steps, lambda _o: int(rng.choice([1, 2, 3], p=[0.6, 0.2, 0.2])),
+            f"IndoMapNav-v0, noise {noise:g}")
+        env.close()
     return out
 
 
