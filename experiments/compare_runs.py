@@ -6,8 +6,12 @@ McNemar tests against the first run, pairing episodes by (scene, episode id).
         results/pointnav/noise_v4/oracle_depth+submap --out results/pointnav/noise_v4/compare
 
 Each run folder is an ``experiments.pointnav`` ``--out`` folder (``episodes_<agent>.jsonl``);
-``--agent`` picks the agent where a run holds several (default: the only non-follower one).
-Writes ``<out>.md`` and ``<out>.json`` (with provenance) when ``--out`` is given.
+``--agent`` picks the agent where a run holds several (default: the only non-follower one);
+``--agent all`` compares every agent the runs share, one block each (e.g. the same table run
+with two inference engines). Each row also gives the episodes whose record (success, steps,
+SPL) equals the first run's, and the agent's time in the run (the sum of its episodes'
+``wall_seconds``). Writes ``<out>.md`` and ``<out>.json`` (with provenance) when ``--out`` is
+given.
 """
 
 from __future__ import annotations
@@ -27,9 +31,11 @@ from pointnav_env.provenance import provenance, write_json
 def run_records(folder: Path, agent: str | None = None) -> dict[tuple[str, str], dict[str, Any]]:
     """{(scene_id, episode_id): record} of one agent in a run folder (errored records
     dropped)."""
-    files = sorted(p for p in folder.glob("episodes_*.jsonl") if p.stem != "episodes_follower")
+    files = sorted(folder.glob("episodes_*.jsonl"))
     if agent is not None:
         files = [p for p in files if p.stem == f"episodes_{agent}"]
+    else:
+        files = [p for p in files if p.stem != "episodes_follower"]
     if len(files) != 1:
         raise ValueError(f"{folder}: expected one agent's episodes_*.jsonl, found "
                          f"{[p.name for p in files]}; pass --agent")
@@ -52,7 +58,10 @@ def compare(folders: list[Path], agent: str | None = None) -> list[dict[str, Any
         pose = [p for p in pose if p is not None]
         row: dict[str, Any] = {"run": str(folder), "episodes": len(keys),
                                "success": float(np.mean(succ)), "spl": float(np.mean(spl)),
-                               "pose_error_median_m": float(np.median(pose)) if pose else None}
+                               "pose_error_median_m": float(np.median(pose)) if pose else None,
+                               "identical": sum(_same(recs[k], runs[0][k]) for k in keys),
+                               "wall_s": float(sum(recs[k].get("wall_seconds") or 0.0
+                                                   for k in keys))}
         for d in ("easy", "medium", "hard"):
             s = [recs[k]["success"] for k in keys if recs[k]["difficulty"] == d]
             row[f"success_{d}"] = float(np.mean(s)) if s else None
@@ -65,17 +74,34 @@ def compare(folders: list[Path], agent: str | None = None) -> list[dict[str, Any
     return rows
 
 
+def _same(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    return all(a.get(k) == b.get(k) for k in ("success", "steps", "spl"))
+
+
+def _f(v: float | None) -> str:
+    return "-" if v is None else f"{v:.2f}"
+
+
+def shared_agents(folders: list[Path]) -> list[str]:
+    """The agents (``episodes_<agent>.jsonl``) every run folder has, follower included."""
+    names = [{p.stem.removeprefix("episodes_") for p in f.glob("episodes_*.jsonl")}
+             for f in folders]
+    return sorted(set.intersection(*names))
+
+
 def to_markdown(rows: list[dict[str, Any]]) -> str:
-    head = ("| run | episodes | success | easy | medium | hard | SPL | pose error at end "
-            "(median m) | won / lost vs first | McNemar p |\n" + "| --- " * 10 + "|\n")
+    head = ("| agent | run | episodes | success | easy | medium | hard | SPL | pose error at end "
+            "(median m) | won / lost vs first | McNemar p | records equal to first | "
+            "agent time (s) |\n" + "| --- " * 13 + "|\n")
     body = ""
     for r in rows:
         wl = f"{r['wins']} / {r['losses']}" if "wins" in r else "-"
         p = f"{r['mcnemar_p']:.3g}" if "mcnemar_p" in r else "-"
         pe = f"{r['pose_error_median_m']:.3f}" if r["pose_error_median_m"] is not None else "-"
-        body += (f"| {Path(r['run']).name} | {r['episodes']} | {r['success']:.2f} | "
-                 f"{r['success_easy']:.2f} | {r['success_medium']:.2f} | {r['success_hard']:.2f} "
-                 f"| {r['spl']:.2f} | {pe} | {wl} | {p} |\n")
+        body += (f"| {r.get('agent', '-')} | {Path(r['run']).name} | {r['episodes']} | "
+                 f"{r['success']:.2f} | {_f(r['success_easy'])} | {_f(r['success_medium'])} | "
+                 f"{_f(r['success_hard'])} | {r['spl']:.2f} | {pe} | {wl} | {p} | "
+                 f"{r['identical']} | {r['wall_s']:.0f} |\n")
     return head + body
 
 
@@ -89,7 +115,11 @@ def main(argv: list[str] | None = None) -> int:
     missing = [str(r) for r in a.runs if not r.is_dir()]
     if missing:
         p.error(f"no such run folder: {', '.join(missing)}")
-    rows = compare(a.runs, a.agent)
+    if a.agent == "all":
+        rows = [{"agent": name, **row} for name in shared_agents(a.runs)
+                for row in compare(a.runs, name)]
+    else:
+        rows = compare(a.runs, a.agent)
     md = to_markdown(rows)
     print(md)
     if a.out:
@@ -100,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
             "first does not, and the reverse (exact McNemar test on them).\n\nProduced by `python "
             "-m experiments.compare_runs "
             + " ".join(str(r) for r in a.runs)
-            + f" --out {a.out}`.\n"
+            + (f" --agent {a.agent}" if a.agent else "") + f" --out {a.out}`.\n"
         )
         write_json(
             out.with_suffix(".json"),
