@@ -3,10 +3,11 @@
 ``python -m experiments.bench_env [--steps 300] [--out results/bench_env.json]``
 
 Measures a single env with RGB at 128 and 256 px, the cost of each optional sensor added to
-RGB at 128 px, ``AsyncVectorEnv`` with 2 workers, and the share of a step spent rendering;
-RGB at 128 px and ``AsyncVectorEnv`` x 2 with both render engines (``flat``, the default, and
-``pyrender``'s own loop) in the same run; and, as an outside reference, Miniworld's Maze at
-128 px in one process (``pip install miniworld``; skipped with the command when absent).
+RGB at 128 px, and the share of a step spent rendering. Then, in interleaved rounds (so that
+the machine's drift hits every setting alike; medians over the rounds): RGB at 128 px in one
+process and ``AsyncVectorEnv`` x 2 with both render engines (``flat``, the default, and
+``pyrender``'s own loop), and, as an outside reference, Miniworld's Maze at 128 px in one
+process (``pip install miniworld``; skipped with the command when absent).
 Random actions (forward-biased, like an exploring agent); resets are excluded from the step
 times but counted in the steps-per-second figures.
 """
@@ -35,8 +36,12 @@ class EnvBenchConfig:
     split: str = "val"
     num_scenes: int = 2
     seed: int = 0
-    miniworld_steps: int = 2000
+    rounds: int = 5
+    round_steps: int = 400
     out: str = "results/bench_env.json"
+
+
+ENGINES = ("flat", "pyrender")
 
 
 def _engine_env(engine: str, **kwargs):
@@ -82,53 +87,110 @@ def _single(cfg: EnvBenchConfig, size: int, sensors: tuple[str, ...],
             "render_share_of_step_time": round(render_time[0] / sum(step_times), 3)}
 
 
-def _vector(cfg: EnvBenchConfig, n_envs: int, engine: str = "flat") -> dict:
+def _vector(cfg: EnvBenchConfig, n_envs: int, engine: str = "flat"):
+    """A reset ``AsyncVectorEnv`` of ``n_envs`` RGB envs rendering with ``engine``."""
     fns = [functools.partial(_engine_env, engine, split=cfg.split, num_scenes=cfg.num_scenes,
                              sensors=BASE) for _ in range(n_envs)]
     venv = gym.vector.AsyncVectorEnv(fns, context="spawn")  # this process already has GL
     venv.reset(seed=[cfg.seed + i for i in range(n_envs)])
-    rng = np.random.default_rng(cfg.seed)
-    n = cfg.steps // n_envs
+    return venv
+
+
+def _steps_per_s(env, steps: int, rng: np.random.Generator) -> float:
+    """Env steps per second of ``steps`` random actions (a vector env: summed over its
+    envs, which reset themselves)."""
+    n = getattr(env, "num_envs", None)
     t0 = time.perf_counter()
-    for _ in tqdm(range(n), desc=f"async x{n_envs} {engine}", leave=False):
-        venv.step(_actions(rng, n_envs))
-    wall = time.perf_counter() - t0
-    venv.close()
-    return {"envs": n_envs, "steps_per_s_total": round(n * n_envs / wall, 1)}
+    for _ in range(steps if n is None else steps // n):
+        if n is None:
+            _, _, term, trunc, _ = env.step(int(_actions(rng, 1)[0]))
+            if term or trunc:
+                env.reset()
+        else:
+            env.step(_actions(rng, n))
+    return steps / (time.perf_counter() - t0)
 
 
-def _miniworld_worker(steps: int, seed: int, q) -> None:
+def _miniworld_worker(seed: int, conn) -> None:
+    """Serve ``steps`` -> Miniworld Maze steps/s over ``conn`` until None arrives."""
     try:
         import pyglet
 
         pyglet.options["headless"] = True  # EGL, no display
         import miniworld
     except ImportError as e:
-        q.put({"skipped": f"{e}; pip install miniworld"})
+        conn.send({"skipped": f"{e}; pip install miniworld"})
         return
     env = gym.make("MiniWorld-Maze-v0", obs_width=128, obs_height=128)
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
-    acts = rng.integers(0, env.action_space.n, size=steps)
-    t0 = time.perf_counter()
-    for a in acts:
-        _, _, term, trunc, _ = env.step(int(a))
-        if term or trunc:
-            env.reset()
-    wall = time.perf_counter() - t0
+    conn.send({"env": "MiniWorld-Maze-v0", "obs": "128 x 128 RGB",
+               "version": getattr(miniworld, "__version__", "?")})
+    while (steps := conn.recv()) is not None:
+        acts = rng.integers(0, env.action_space.n, size=steps)
+        t0 = time.perf_counter()
+        for a in acts:
+            _, _, term, trunc, _ = env.step(int(a))
+            if term or trunc:
+                env.reset()
+        conn.send(steps / (time.perf_counter() - t0))
     env.close()
-    q.put({"env": "MiniWorld-Maze-v0", "obs": "128 x 128 RGB", "version":
-           getattr(miniworld, "__version__", "?"), "steps_per_s": round(steps / wall, 1)})
 
 
-def _miniworld(cfg: EnvBenchConfig) -> dict:
-    """Miniworld's Maze in one fresh process (its own GL context, away from ours)."""
-    ctx = mp.get_context("spawn")
-    q = ctx.Queue()
-    p = ctx.Process(target=_miniworld_worker, args=(cfg.miniworld_steps, cfg.seed, q))
-    p.start()
-    out = q.get(timeout=600)
-    p.join(60)
+class _Miniworld:
+    """Miniworld's Maze in a fresh process of its own (its own GL context, away from ours),
+    kept alive across the rounds."""
+
+    def __init__(self, seed: int) -> None:
+        ctx = mp.get_context("spawn")
+        self.conn, child = ctx.Pipe()
+        self.proc = ctx.Process(target=_miniworld_worker, args=(seed, child), daemon=True)
+        self.proc.start()
+        self.info = self.conn.recv()
+
+    def rate(self, steps: int) -> float:
+        self.conn.send(steps)
+        return self.conn.recv()
+
+    def close(self) -> None:
+        if self.proc.is_alive() and "skipped" not in self.info:
+            self.conn.send(None)
+        self.proc.join(60)
+
+
+def interleaved(cfg: EnvBenchConfig) -> dict:
+    """RGB at 128 px, one env and ``AsyncVectorEnv`` x 2, with each engine, and Miniworld's
+    Maze, in ``cfg.rounds`` interleaved rounds of ``cfg.round_steps`` steps: per setting the
+    rates of every round, their median, and the ratios of the medians."""
+    kw = {"split": cfg.split, "num_scenes": cfg.num_scenes, "sensors": BASE}
+    singles = {e: _engine_env(e, **kw) for e in ENGINES}
+    for env in singles.values():
+        env.reset(seed=cfg.seed)
+    venvs = {e: _vector(cfg, 2, e) for e in ENGINES}
+    mw = _Miniworld(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    rates: dict[str, list[float]] = {}
+    for _ in tqdm(range(cfg.rounds), desc="interleaved rounds", leave=False):
+        for e in ENGINES:
+            rates.setdefault(f"rgb_128_{e}", []).append(
+                _steps_per_s(singles[e], cfg.round_steps, rng))
+            rates.setdefault(f"async_2_{e}", []).append(
+                _steps_per_s(venvs[e], cfg.round_steps, rng))
+        if "skipped" not in mw.info:
+            rates.setdefault("miniworld_maze", []).append(mw.rate(cfg.round_steps))
+    for env in [*singles.values(), *venvs.values()]:
+        env.close()
+    mw.close()
+    med = {k: round(float(np.median(v)), 1) for k, v in rates.items()}
+    out = {"rounds": {k: [round(x, 1) for x in v] for k, v in rates.items()},
+           "median_steps_per_s": med, "miniworld": mw.info,
+           "flat_over_pyrender": {k: round(med[f"{k}_flat"] / med[f"{k}_pyrender"], 2)
+                                  for k in ("rgb_128", "async_2")}}
+    if "miniworld_maze" in med:
+        out["async_2_flat_over_miniworld"] = round(med["async_2_flat"]
+                                                   / med["miniworld_maze"], 2)
+        out["rgb_128_flat_over_miniworld"] = round(med["rgb_128_flat"]
+                                                   / med["miniworld_maze"], 2)
     return out
 
 
@@ -139,11 +201,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=d.steps)
     ap.add_argument("--num-scenes", type=int, default=d.num_scenes)
     ap.add_argument("--seed", type=int, default=d.seed)
-    ap.add_argument("--miniworld-steps", type=int, default=d.miniworld_steps)
+    ap.add_argument("--rounds", type=int, default=d.rounds)
+    ap.add_argument("--round-steps", type=int, default=d.round_steps)
     ap.add_argument("--out", type=str, default=d.out)
     a = ap.parse_args(argv)
     cfg = EnvBenchConfig(steps=a.steps, num_scenes=a.num_scenes, seed=a.seed,
-                         miniworld_steps=a.miniworld_steps, out=a.out)
+                         rounds=a.rounds, round_steps=a.round_steps, out=a.out)
     res: dict = {"provenance": provenance(asdict(cfg))}
     res["rgb_128"] = _single(cfg, 128, BASE)
     res["rgb_256"] = _single(cfg, 256, BASE)
@@ -152,18 +215,7 @@ def main(argv: list[str] | None = None) -> int:
         r = _single(cfg, 128, (*BASE, extra))
         r["extra_ms_per_step"] = round(r["step_median_ms"] - res["rgb_128"]["step_median_ms"], 2)
         res["sensor_cost_at_128"][extra] = r
-    res["async_2"] = _vector(cfg, 2)
-    res["engine_pyrender"] = {"rgb_128": _single(cfg, 128, BASE, "pyrender"),
-                              "async_2": _vector(cfg, 2, "pyrender")}
-    res["flat_over_pyrender"] = {
-        "rgb_128": round(res["rgb_128"]["steps_per_s"]
-                         / res["engine_pyrender"]["rgb_128"]["steps_per_s"], 2),
-        "async_2": round(res["async_2"]["steps_per_s_total"]
-                         / res["engine_pyrender"]["async_2"]["steps_per_s_total"], 2)}
-    res["miniworld_maze"] = _miniworld(cfg)
-    if "steps_per_s" in res["miniworld_maze"]:
-        res["async_2_over_miniworld"] = round(res["async_2"]["steps_per_s_total"]
-                                              / res["miniworld_maze"]["steps_per_s"], 2)
+    res["interleaved"] = interleaved(cfg)
     for k, v in res.items():
         if k != "provenance":
             print(f"{k}: {v}")
