@@ -161,21 +161,25 @@ class _Miniworld:
 def interleaved(cfg: EnvBenchConfig) -> dict:
     """RGB at 128 px, one env and ``AsyncVectorEnv`` x 2, with each engine, and Miniworld's
     Maze, in ``cfg.rounds`` interleaved rounds of ``cfg.round_steps`` steps: per setting the
-    rates of every round, their median, and the ratios of the medians."""
+    rates of every round, their median, and the ratios of the medians. Both engines replay the
+    same episodes and actions (the frames are equal), so a round's ratio is paired; a round's
+    rate still depends on what its poses see."""
     kw = {"split": cfg.split, "num_scenes": cfg.num_scenes, "sensors": BASE}
     singles = {e: _engine_env(e, **kw) for e in ENGINES}
     for env in singles.values():
         env.reset(seed=cfg.seed)
     venvs = {e: _vector(cfg, 2, e) for e in ENGINES}
     mw = _Miniworld(cfg.seed)
-    rng = np.random.default_rng(cfg.seed)
+    # one action stream per setting, the same for both engines: they replay the same poses
+    rngs = {f"{k}_{e}": np.random.default_rng(cfg.seed) for k in ("rgb_128", "async_2")
+            for e in ENGINES}
     rates: dict[str, list[float]] = {}
     for _ in tqdm(range(cfg.rounds), desc="interleaved rounds", leave=False):
         for e in ENGINES:
             rates.setdefault(f"rgb_128_{e}", []).append(
-                _steps_per_s(singles[e], cfg.round_steps, rng))
+                _steps_per_s(singles[e], cfg.round_steps, rngs[f"rgb_128_{e}"]))
             rates.setdefault(f"async_2_{e}", []).append(
-                _steps_per_s(venvs[e], cfg.round_steps, rng))
+                _steps_per_s(venvs[e], cfg.round_steps, rngs[f"async_2_{e}"]))
         if "skipped" not in mw.info:
             rates.setdefault("miniworld_maze", []).append(mw.rate(cfg.round_steps))
     for env in [*singles.values(), *venvs.values()]:
@@ -185,7 +189,11 @@ def interleaved(cfg: EnvBenchConfig) -> dict:
     out = {"rounds": {k: [round(x, 1) for x in v] for k, v in rates.items()},
            "median_steps_per_s": med, "miniworld": mw.info,
            "flat_over_pyrender": {k: round(med[f"{k}_flat"] / med[f"{k}_pyrender"], 2)
-                                  for k in ("rgb_128", "async_2")}}
+                                  for k in ("rgb_128", "async_2")},
+           "flat_over_pyrender_per_round": {
+               k: [round(a / b, 2) for a, b in zip(rates[f"{k}_flat"], rates[f"{k}_pyrender"],
+                                                    strict=True)]
+               for k in ("rgb_128", "async_2")}}
     if "miniworld_maze" in med:
         out["async_2_flat_over_miniworld"] = round(med["async_2_flat"]
                                                    / med["miniworld_maze"], 2)
