@@ -7,7 +7,8 @@ RGB at 128 px, and the share of a step spent rendering. Then, in interleaved rou
 the machine's drift hits every setting alike; medians over the rounds): RGB at 128 px in one
 process and ``AsyncVectorEnv`` x 2 with both render engines (``flat``, the default, and
 ``pyrender``'s own loop), and, as an outside reference, Miniworld's Maze at 128 px in one
-process (``pip install miniworld``; skipped with the command when absent).
+process (``pip install -e '.[bench]'`` or ``pip install miniworld``; skipped with the
+command when absent).
 Random actions (forward-biased, like an exploring agent); resets are excluded from the step
 times but counted in the steps-per-second figures.
 """
