@@ -23,8 +23,9 @@ Observation (``Dict``):
     ``prev_action`` (5,) float32: one-hot of the previous action (0-3; last entry: none yet).
 
 ``global_map``, ``trail`` and ``collisions`` are the full maps (for tests and pictures);
-``bits`` holds the five channels as bit planes of one uint8 grid, updated where each step
-changed the map, so that a crop is one ``cv2.warpAffine``.
+``bits`` holds the five channels as bit planes of one uint8 grid (the trail and collision
+marks only there), updated where each step changed the map, so that a crop is one
+``cv2.warpAffine``.
 """
 
 from __future__ import annotations
@@ -87,8 +88,6 @@ class IndoMapNavEnv(gym.Env):
             "prev_action": spaces.Box(0.0, 1.0, (ACTIONS + 1,), np.float32)})
         n = self.map_config.size
         self.global_map = new_global_map(self.map_config)
-        self.trail = np.zeros((n, n), bool)
-        self.collisions = np.zeros((n, n), bool)
         self.bits = np.zeros((n, n), np.uint8)
 
     # --- gym API ------------------------------------------------------------------------
@@ -97,8 +96,6 @@ class IndoMapNavEnv(gym.Env):
         super().reset(seed=seed)
         obs, info = self.task.reset(seed=seed, options=options)
         self.global_map[:] = 0.0
-        self.trail[:] = False
-        self.collisions[:] = False
         self.bits[:] = 0
         self._pose: np.ndarray | None = None
         self._prev: int | None = None
@@ -133,7 +130,6 @@ class IndoMapNavEnv(gym.Env):
             if moved < self.collision_ratio * self.task.config.forward_step:
                 cells = collision_patch_cells(self.grid, pose, 1, self.collision_length,
                                               self.agent_radius_mark)
-                self.collisions[cells[:, 0], cells[:, 1]] = True
                 self.bits[cells[:, 0], cells[:, 1]] |= 1 << CHANNELS.index("collisions")
         win = register_into(self.global_map, classes_to_channels(obs["local_map"]),
                             tuple(pose), self.map_config)
@@ -141,7 +137,6 @@ class IndoMapNavEnv(gym.Env):
             keep = self.bits[win] & BITS_KEPT
             self.bits[win] = keep | pack(self.layers(win)[:3])
         start = pose[:2] if self._pose is None else self._pose[:2]
-        mark_trail(self.trail, self.grid, start, pose[:2])
         mark_trail(self.bits, self.grid, start, pose[:2],
                    value=1 << CHANNELS.index("trail"))
         self._pose, self._prev = pose, action
@@ -152,8 +147,23 @@ class IndoMapNavEnv(gym.Env):
         g = self.global_map[:, win[0], win[1]]
         obstacle = obstacle_mask(g, self.map_config.threshold)
         explored = explored_cells(g, self.map_config.threshold)
-        return np.stack([obstacle, explored & ~obstacle, explored, self.collisions[win],
-                         self.trail[win]])
+        return np.stack([obstacle, explored & ~obstacle, explored, self._plane("collisions", win),
+                         self._plane("trail", win)])
+
+    def _plane(self, channel: str, window: tuple[slice, slice] | None = None) -> np.ndarray:
+        """Bool plane of a marked channel (collisions, trail), read from ``bits``."""
+        win = window or (slice(None), slice(None))
+        return (self.bits[win] & (1 << CHANNELS.index(channel))) != 0
+
+    @property
+    def trail(self) -> np.ndarray:
+        """(size, size) bool: the cells the agent's centre has crossed."""
+        return self._plane("trail")
+
+    @property
+    def collisions(self) -> np.ndarray:
+        """(size, size) bool: the collision patches marked so far."""
+        return self._plane("collisions")
 
     def _crop_bits(self, size: int, resolution: float) -> np.ndarray:
         """(size, size) uint8 crop of ``bits``, egocentric around the current pose."""
