@@ -36,7 +36,7 @@ from indolayout.onnx_backend import load_network
 from indolayout.precision import resolve_precision
 from indolayout.weights import shipped_path
 from pointnav_env.hashing import file_sha256
-from pointnav_env.provenance import write_json
+from pointnav_env.provenance import provenance, write_atomic, write_json
 
 MODELS = ("ans", "occant", "indolayout", "occant_rgbd", "depth_rgb")  # the table's row order
 LABELS = {name: spec.label for name, spec in MODEL_SPECS.items()}
@@ -158,12 +158,19 @@ def ablation(a: argparse.Namespace) -> list[dict[str, Any]]:
     base on the same frames with a paired per-frame bootstrap interval (seed-0 runs)."""
     from indolayout.metrics import paired_miou_bootstrap, pooled_miou
 
-    evals = {}
-    for _, run in ABLATION:
-        evals[run] = [cached_eval(p, "main/val", a) for p in _seed_checkpoints(run, a)]
+    evals = {run: _seed_records(run, a) for _, run in ABLATION}
+    missing = [run for run, recs in evals.items() if not recs]
+    if ABLATION[0][1] in missing:
+        raise FileNotFoundError(f"no checkpoint or record of {ABLATION[0][1]} (looked in "
+                                f"{a.runs}/ and {Path(a.out) / 'runs'}/); train it with "
+                                "`python -m experiments.train_suite --suite ablation_seeds`")
+    if missing:
+        print(f"note: not trained yet, left out: {', '.join(missing)}", file=sys.stderr)
     base = np.array(evals[ABLATION[0][1]][0]["frame_counts"])
     rows = []
     for label, run in ABLATION:
+        if run in missing:
+            continue
         seeds = [100 * r["metrics"]["iou_mean"] for r in evals[run]]
         counts = np.array(evals[run][0]["frame_counts"])
         if abs(100 * pooled_miou(counts) - seeds[0]) > 1e-6:
@@ -190,15 +197,54 @@ def ablation(a: argparse.Namespace) -> list[dict[str, Any]]:
                       "seed-0 run against the seed-0 base on the same frames, with a paired "
                       "bootstrap over frames (2,000 resamples; frames of one house are "
                       "correlated, so the interval is optimistic); 'seed spread': max - min "
-                      "over the seeds trained. Thesis mIoU: 58.34, 58.75, 59.4, 60.51, 63.45.")
+                      "over the seeds trained. Thesis mIoU: 58.34, 58.75, 59.4, 60.51, 63.45."
+                      + (f" Not trained yet: {', '.join(missing)}." if missing else ""))
     return rows
 
 
-def _seed_checkpoints(run: str, a: argparse.Namespace) -> list[Path]:
-    """The run's seed-0 checkpoint and those of its other seeds that exist in --runs."""
-    first = checkpoint_for(run, a)
-    extra = [Path(a.runs) / f"{run}{s}" / "best.pt" for s in SEED_SUFFIXES[1:]] if a.runs else []
-    return [first, *[p for p in extra if p.exists()]]
+def _seed_records(run: str, a: argparse.Namespace) -> list[dict[str, Any]]:
+    """The main/val evaluations of ``run`` and of its other seeds (``<run>_seed1``, ...), in
+    seed order, each from :func:`run_record`; seeds with neither a checkpoint nor a record
+    are skipped (an empty list when the seed-0 run has neither)."""
+    recs = []
+    for suffix in SEED_SUFFIXES:
+        rec = run_record(f"{run}{suffix}", a)
+        if rec is None:
+            break
+        recs.append(rec)
+    return recs
+
+
+def run_record(run: str, a: argparse.Namespace) -> dict[str, Any] | None:
+    """The main/val evaluation of training run ``run``, kept as ``<out>/runs/<run>.json``
+    (committed: the checkpoints of a machine do not outlive it). A record is evaluated from
+    ``<runs>/<run>/best.pt`` when that exists and the record is absent or of another
+    checkpoint; without the checkpoint the record stands, checked against the split's
+    dataset hash when the split is here. None when there is neither."""
+    path = Path(a.out) / "runs" / f"{run}.json"
+    rec = json.loads(path.read_text()) if path.exists() else None
+    ckpt = Path(a.runs) / run / "best.pt" if a.runs else None
+    if ckpt is not None and ckpt.exists() and not (ckpt.parent / "summary.json").exists():
+        print(f"note: {run} is still training (no summary.json); its record, if any, is "
+              "used", file=sys.stderr)
+        ckpt = None
+    if ckpt is not None and ckpt.exists():
+        if rec is None or rec["sha256_16"] != file_sha256(ckpt)[:16]:
+            res = cached_eval(ckpt, "main/val", a)
+            rec = {k: res[k] for k in ("metrics", "frame_counts", "sha256_16", "dataset_hash",
+                                       "precision", "backend", "model", "split",
+                                       "train_steps")}
+            rec.update(run=run, provenance=provenance(_config(a, run=run)),
+                       train_summary=json.loads((ckpt.parent / "summary.json").read_text()))
+            write_atomic(path, json.dumps(rec, default=str) + "\n")
+        return rec
+    if rec is not None and (Path(a.data) / "main" / "val" / "manifest.json").exists():
+        here = dataset_hash(IndoSceneDataset(a.data, "main/val"))
+        if here != rec["dataset_hash"]:
+            raise ValueError(f"{path} was evaluated on main/val {rec['dataset_hash']}, the "
+                             f"split here is {here}; regenerate the split with the "
+                             "committed generator or retrain the run")
+    return rec
 
 
 def amodal(a: argparse.Namespace) -> list[dict[str, Any]]:

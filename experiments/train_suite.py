@@ -6,7 +6,7 @@
         --precision fp32 --max-steps 400 --runs runs/ablation_effl0   # Table 6.2, shipped encoder
     python -m experiments.train_suite --suite ablation_seeds --encoder efficientnet_lite0 \
         --token-grid 8 --precision fp32 --epochs 3 --val-split main/select \
-        --attention-init zero --runs runs/ablation_full   # Table 6.2 at the shipped budget
+        --runs runs/ablation_full   # Table 6.2 at the shipped budget (scripts/ablation_full.sh)
 
 Each run goes to ``<runs>/<run name>`` with the ``cpu`` preset (or ``--preset``) and the
 options given (the same for every run of the suite, so the rows differ only in their switches);

@@ -224,6 +224,34 @@ def test_table_commands_smoke(runs, toy_layout_root, tmp_path):
     assert len(list((out / "cache").glob("*.json"))) == 4 * 5 + 4  # models x splits + ablation
     assert layout_tables.main(["--table", "comparison", *args[:-6], "--runs",
                                str(tmp_path / "none")]) == 2
+    _ablation_records_outlive_checkpoints(layout_tables, args, out, tmp_path)
+
+
+def _ablation_records_outlive_checkpoints(layout_tables, args, out, tmp_path):
+    """Table 6.2 rebuilds from the committed per-run records without any checkpoint, leaves
+    out (and names) a run with neither, and refuses a record of another main/val."""
+    rows = json.loads((out / "ablation.json").read_text())["rows"]
+    assert sorted(p.stem for p in (out / "runs").glob("*.json")) == sorted(
+        r["run"] for r in rows)
+    gone = [*args[:-6], "--runs", str(tmp_path / "none"), "--models", "indolayout"]
+    again = tmp_path / "again"
+    (again / "runs").mkdir(parents=True)
+    for rec in (out / "runs").glob("*.json"):
+        if rec.stem != "ablation_boundary":
+            (again / "runs" / rec.name).write_text(rec.read_text())
+    gone[gone.index("--out") + 1] = str(again)
+    assert layout_tables.main(["--table", "ablation", *gone]) == 0
+    rebuilt = json.loads((again / "ablation.json").read_text())["rows"]
+    assert [r["run"] for r in rebuilt] == [r["run"] for r in rows if
+                                           r["run"] != "ablation_boundary"]
+    for new, old in zip(rebuilt, [r for r in rows if r["run"] != "ablation_boundary"],
+                        strict=True):
+        assert (new["iou_mean"], new["vs_base"]) == (old["iou_mean"], old["vs_base"])
+    assert "Not trained yet: ablation_boundary" in (again / "ablation.md").read_text()
+    rec_path = again / "runs" / "ablation_attention.json"
+    rec = json.loads(rec_path.read_text())
+    rec_path.write_text(json.dumps({**rec, "dataset_hash": "0" * 16}))
+    assert layout_tables.main(["--table", "ablation", *gone]) == 2
 
 
 @pytest.mark.slow
