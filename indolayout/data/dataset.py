@@ -37,7 +37,7 @@ into shared memory, so persistent DataLoader workers see it too.
 from __future__ import annotations
 
 import hashlib
-
+import json
 import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -308,9 +308,16 @@ def make_loader(dataset: Dataset, batch_size: int, shuffle: bool, workers: int, 
 
 
 def dataset_hash(ds: IndoSceneDataset) -> str:
-    """sha256 (16 hex) of the manifests of the dataset's split folders."""
+    """sha256 (16 hex) of the content of the dataset's split manifests: split, generator
+    config, houses with their frame counts and checksums, totals; not the provenance of the
+    run that wrote them, so a split regenerated identically on another machine hashes the
+    same (the layout dataset is deterministic)."""
     h = hashlib.sha256()
     for folder in ds.split_folders:
         m = folder / "manifest.json"
-        h.update(m.read_bytes() if m.exists() else str(folder).encode())
+        if not m.exists():
+            h.update(str(folder).encode())
+            continue
+        content = {k: v for k, v in json.loads(m.read_text()).items() if k != "provenance"}
+        h.update(json.dumps(content, sort_keys=True).encode())
     return h.hexdigest()[:16]
