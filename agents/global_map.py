@@ -42,11 +42,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Literal
 
 import numpy as np
 
+from agents.map_kernels import splat_aggregate
 from pointnav_env.conventions import (
     GLOBAL_MAP_RESOLUTION,
     LOCAL_MAP_RESOLUTION,
@@ -174,6 +174,11 @@ def mark_trail(visited: np.ndarray, grid: GridSpec, a: np.ndarray, b: np.ndarray
     body radius would free cells the body touched, up to obstacles). ``value``: OR this bit
     mask into an integer grid instead."""
     ca, cb = grid.world_to_cell(np.asarray(a)), grid.world_to_cell(np.asarray(b))
+    if ca[0] == cb[0] and ca[1] == cb[1]:  # in one cell (a turn): mark it
+        if grid.contains(ca):
+            r, c = int(ca[0]), int(ca[1])
+            visited[r, c] = True if value is None else visited[r, c] | value
+        return
     n = int(np.abs(cb - ca).max()) + 1
     cells = np.rint(ca + np.linspace(0.0, 1.0, n)[:, None] * (cb - ca)).astype(int)
     cells = cells[grid.contains(cells)]
@@ -204,86 +209,18 @@ def _check_global(global_map: np.ndarray, cfg: GlobalMapConfig | None) -> None:
 
 # --- registration ---------------------------------------------------------------------------
 
-def _splat(joint_occ: np.ndarray, explored: np.ndarray, rows: np.ndarray, cols: np.ndarray,
-           shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per-cell (max of ``joint_occ``, mean of ``explored``, sample count) of flat samples
-    that land in cells (``rows``, ``cols``) of a ``shape`` window (samples outside are
-    dropped). Returns three float32 / int64 (h, w) arrays; cells without samples are 0."""
-    h, w = shape
-    inside = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
-    flat = rows[inside] * w + cols[inside]
-    occ, exp = joint_occ[inside], explored[inside]
-    count = np.bincount(flat, minlength=h * w)
-    exp_mean = np.bincount(flat, weights=exp, minlength=h * w) / np.maximum(count, 1)
-    occ_max = np.zeros(h * w, np.float32)
-    np.maximum.at(occ_max, flat, occ.astype(np.float32, copy=False))  # unbuffered max
-    return (occ_max.reshape(shape), exp_mean.reshape(shape).astype(np.float32),
-            count.reshape(shape))
-
-
-def register_window(local_channels: np.ndarray, pose: Pose, cfg: GlobalMapConfig
-                    ) -> tuple[tuple[int, int, int, int], np.ndarray, np.ndarray] | None:
-    """Splat a local map into the global window it covers (see the module docstring).
-
-    Args:
-        local_channels: (2, n, n) float ``[P(occ | exp), P(exp)]`` in the egocentric local
-            frame (cells of ``cfg.local_resolution`` m).
-        pose: agent ``(x, y, yaw)`` in the episode-start frame (metres, radians CCW from +X).
-        cfg: the global map's config.
-
-    Returns:
-        ``((r0, r1, c0, c1), channels, covered)``: the half-open global window, the
-        registered (2, r1 - r0, c1 - c0) float32 ``[P(occ | exp), P(exp)]`` (zeros where not
-        covered), and the bool (r1 - r0, c1 - c0) mask of covered cells; None when the local
-        map misses the grid.
-    """
-    loc = _check_local(local_channels)
+def local_affine(pose: Pose, cfg: GlobalMapConfig, local_size: int = LOCAL_MAP_SIZE
+                 ) -> tuple[np.ndarray, int, tuple[int, int, int, int]] | None:
+    """Where a local map lands: ``(m, repeat, (r0, r1, c0, c1))``, the (2, 3) affine from
+    upsampled local pixels [col, row, 1] to global grid pixels [col, row] at ``pose``
+    (episode-start frame, m and rad), the upsampling factor (see the module docstring), and
+    the half-open global window the footprint covers; None when it misses the grid."""
     k = _supersampling(cfg)
-    if k > 1:
-        loc = loc.repeat(k, axis=1).repeat(k, axis=2)
-    n, res = loc.shape[1], cfg.local_resolution / k
+    n = local_size * k
     grid = global_grid(cfg)
-    m = egocentric_crop_matrix(grid, pose, size=n, resolution=res)
+    m = egocentric_crop_matrix(grid, pose, size=n, resolution=cfg.local_resolution / k)
     win = _footprint_window(m, n, grid.shape)
-    if win is None:
-        return None
-    r0, r1, c0, c1 = win
-    uv = _pixel_centres(n) @ m.T  # (n * n, 2) [col, row] grid pixels, centres at integers
-    cols = np.rint(uv[:, 0]).astype(np.int64) - c0
-    rows = np.rint(uv[:, 1]).astype(np.int64) - r0
-    explored = loc[1].reshape(-1)
-    occ_max, exp_mean, count = _splat(loc[0].reshape(-1) * explored, explored, rows, cols,
-                                      (r1 - r0, c1 - c0))
-    covered = count >= MIN_SAMPLES
-    occ = np.clip(occ_max / np.maximum(exp_mean, _EPS), 0.0, 1.0)
-    channels = np.stack([np.where(covered, occ, 0.0), np.where(covered, exp_mean, 0.0)])
-    return win, channels.astype(np.float32, copy=False), covered
-
-
-@lru_cache(maxsize=4)
-def _pixel_centres(n: int) -> np.ndarray:
-    """(n * n, 3) float64 homogeneous local pixel coordinates [col, row, 1], row-major."""
-    r, c = np.mgrid[:n, :n]
-    return np.column_stack([c.ravel(), r.ravel(), np.ones(n * n)]).astype(np.float64)
-
-
-def aggregate(old: np.ndarray, new: np.ndarray, covered: np.ndarray, cfg: GlobalMapConfig
-              ) -> np.ndarray:
-    """Combine a global window with registered values (both (2, h, w) float32).
-
-    ``covered`` (h, w) bool marks the cells the local map covers; others keep ``old``.
-    ``"average"``: cells with new P(explored) > ``cfg.threshold`` take ``new`` when
-    ``old`` P(explored) == 0, else ``momentum * old + (1 - momentum) * new``.
-    ``"max"``: elementwise max over the covered cells. Returns a new (2, h, w) array.
-    """
-    if cfg.aggregation == "max":
-        return np.where(covered, np.maximum(old, new), old)
-    update = covered & (new[1] > cfg.threshold)
-    empty = old[1] == 0.0
-    mom = np.float32(cfg.momentum)
-    blended = mom * old + (np.float32(1.0) - mom) * new
-    out = np.where(update & empty, new, old)
-    return np.where(update & ~empty, blended, out).astype(np.float32, copy=False)
+    return None if win is None else (m, k, win)
 
 
 def register(global_map: np.ndarray, local_channels: np.ndarray, pose: Pose,
@@ -315,11 +252,14 @@ def register_into(global_map: np.ndarray, local_channels: np.ndarray, pose: Pose
                   cfg: GlobalMapConfig) -> tuple[slice, slice] | None:
     """:func:`register` in place; returns the (rows, cols) window it changed (None: the
     local map fell outside the global one)."""
-    reg = register_window(local_channels, pose, cfg)
-    if reg is None:
+    _check_global(global_map, cfg)
+    loc = _check_local(local_channels)
+    where = local_affine(pose, cfg, loc.shape[1])
+    if where is None:
         return None
-    (r0, r1, c0, c1), new, covered = reg
-    global_map[:, r0:r1, c0:c1] = aggregate(global_map[:, r0:r1, c0:c1], new, covered, cfg)
+    m, k, (r0, r1, c0, c1) = where
+    splat_aggregate(global_map[:, r0:r1, c0:c1], loc[0], loc[1], k, m, r0, c0, MIN_SAMPLES,
+                    _EPS, cfg.aggregation == "average", cfg.threshold, cfg.momentum)
     return slice(r0, r1), slice(c0, c1)
 
 

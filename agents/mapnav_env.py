@@ -12,6 +12,13 @@ centre's trail is marked (:func:`agents.global_map.mark_trail`), and a forward s
 pose sensor saw move less than ``collision_ratio`` x the step marks a collision patch ahead
 (:func:`agents.collision_marks.collision_patch_cells`, one cell wide).
 
+``map_errors`` (a mapper name, e.g. ``"indolayout"``, or an
+:class:`agents.map_errors.ErrorModel`) corrupts each local map before registration with that
+mapper's error model (missed and hallucinated cells by range, side and boundary, fitted on
+train frames by ``experiments.fit_map_errors``; draws seeded by the frame, so the same view
+always gives the same map, as a mapper's does), so that a policy trained here sees maps like
+those the mapper will give it.
+
 Observation (``Dict``):
     ``map_fine``   (5, 64, 64) uint8 in {0, 255}: egocentric crop at 0.05 m (3.2 m a side),
                    the agent at the centre facing up (row 0 ahead); channels ``CHANNELS``:
@@ -49,6 +56,8 @@ from agents.global_map import (
     obstacle_mask,
     register_into,
 )
+from agents.map_errors import ErrorModel, shipped_error_model
+from agents.map_kernels import refresh_map_bits, unpack_planes
 from pointnav_env.env import MOVE_FORWARD, IndoPointNavEnv
 from pointnav_env.sensors import MAX_RANGE
 from pointnav_env.waypoint_env import egocentric_centre_matrix
@@ -70,9 +79,12 @@ class IndoMapNavEnv(gym.Env):
 
     def __init__(self, split: str = "train", *, map_config: GlobalMapConfig | None = None,
                  collision_ratio: float = 0.7, collision_length: int = 2,
-                 agent_radius_mark: float = 0.1, **pointnav: Any) -> None:
+                 agent_radius_mark: float = 0.1, map_errors: str | ErrorModel | None = None,
+                 **pointnav: Any) -> None:
         if "sensors" in pointnav:
             raise ValueError("IndoMapNav-v0 chooses its own sensors; drop sensors=")
+        self.map_errors = (shipped_error_model(map_errors) if isinstance(map_errors, str)
+                           else map_errors)
         self.task = IndoPointNavEnv(split, sensors=SENSORS, **pointnav)
         self.map_config = map_config or GlobalMapConfig()
         self.grid = global_grid(self.map_config)
@@ -131,11 +143,14 @@ class IndoMapNavEnv(gym.Env):
                 cells = collision_patch_cells(self.grid, pose, 1, self.collision_length,
                                               self.agent_radius_mark)
                 self.bits[cells[:, 0], cells[:, 1]] |= 1 << CHANNELS.index("collisions")
-        win = register_into(self.global_map, classes_to_channels(obs["local_map"]),
-                            tuple(pose), self.map_config)
+        local = obs["local_map"]
+        if self.map_errors is not None:
+            local = self.map_errors.corrupt_frame(local)
+        win = register_into(self.global_map, classes_to_channels(local), tuple(pose),
+                            self.map_config)
         if win is not None:
-            keep = self.bits[win] & BITS_KEPT
-            self.bits[win] = keep | pack(self.layers(win)[:3])
+            refresh_map_bits(self.bits[win], self.global_map[:, win[0], win[1]],
+                             self.map_config.threshold, BITS_KEPT)
         start = pose[:2] if self._pose is None else self._pose[:2]
         mark_trail(self.bits, self.grid, start, pose[:2],
                    value=1 << CHANNELS.index("trail"))
@@ -173,44 +188,16 @@ class IndoMapNavEnv(gym.Env):
                               borderMode=cv2.BORDER_CONSTANT, borderValue=0)
 
     def _observation(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        fine = self._crop_bits(CROP, FINE_RESOLUTION)
-        big = self._crop_bits(CROP * COARSE_FACTOR, FINE_RESOLUTION)
-        coarse = or_pool(big, COARSE_FACTOR)
+        fine = unpack_planes(self._crop_bits(CROP, FINE_RESOLUTION), len(CHANNELS), 1)
+        coarse = unpack_planes(self._crop_bits(CROP * COARSE_FACTOR, FINE_RESOLUTION),
+                               len(CHANNELS), COARSE_FACTOR)
         rho, phi = float(obs["pointgoal_with_gps_compass"][0]), float(
             obs["pointgoal_with_gps_compass"][1])
         prev = np.zeros(ACTIONS + 1, np.float32)
         prev[ACTIONS if self._prev is None else self._prev] = 1.0
-        return {"map_fine": unpack(fine), "map_coarse": unpack(coarse),
+        return {"map_fine": fine, "map_coarse": coarse,
                 "goal": np.array([rho, math.cos(phi), math.sin(phi)], np.float32),
                 "prev_action": prev}
 
 
-BITS_KEPT = np.uint8((1 << CHANNELS.index("collisions")) | (1 << CHANNELS.index("trail")))
-
-
-def or_pool(bits: np.ndarray, k: int) -> np.ndarray:
-    """(H, W) uint8 -> (H / k, W / k): the bitwise OR of each k x k block."""
-    h, w = bits.shape
-    rows = bits.reshape(h // k, k, w)
-    acc = rows[:, 0].copy()
-    for i in range(1, k):
-        acc |= rows[:, i]
-    cols = acc.reshape(h // k, w // k, k)
-    out = cols[..., 0].copy()
-    for i in range(1, k):
-        out |= cols[..., i]
-    return out
-
-
-def pack(layers: np.ndarray) -> np.ndarray:
-    """(K, H, W) bool -> (H, W) uint8 with bit k = layer k."""
-    out = np.zeros(layers.shape[1:], np.uint8)
-    for k, layer in enumerate(layers):
-        out |= layer.view(np.uint8) << k
-    return out
-
-
-def unpack(bits: np.ndarray) -> np.ndarray:
-    """(H, W) uint8 bit planes -> (5, H, W) uint8 in {0, 255}, channel k = bit k."""
-    planes = (bits[None] >> np.arange(len(CHANNELS), dtype=np.uint8)[:, None, None]) & 1
-    return planes.astype(np.uint8) * 255
+BITS_KEPT = (1 << CHANNELS.index("collisions")) | (1 << CHANNELS.index("trail"))

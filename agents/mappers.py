@@ -17,6 +17,8 @@ name            observation keys                   what
                                                    (the thesis' rejected route, ch. 4)
 ``oracle``      local_map                          the env's amodal ground truth, one-hot
 ``depth``       depth                              geometric depth projection, no learning
+``sim_<m>``     local_map                          ground truth corrupted by mapper m's fitted
+                                                   error model (m: indolayout, occant, ans)
 =============== ================================== ===========================================
 
 The table is :data:`MAPPER_REGISTRY`: one :class:`MapperEntry` per name. Every layout model
@@ -178,6 +180,23 @@ class LearnedMapper:
         return logits_to_probs(self.name, logits, self.temperature)[0].numpy()
 
 
+class ErrorModelMapper:
+    """The ground truth corrupted by a mapper's fitted error model
+    (:mod:`agents.map_errors`), one-hot: what the render-free ``IndoMapNav-v0`` gives a
+    policy, run in the real env (``sim_<mapper>``) to check that the model's maps lead the
+    navigator where the mapper's own do."""
+
+    needs = ("local_map",)
+
+    def __init__(self, mapper: str) -> None:
+        from agents.map_errors import shipped_error_model
+
+        self.name, self.model = f"sim_{mapper}", shipped_error_model(mapper)
+
+    def predict(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        return one_hot(self.model.corrupt_frame(_require(observation, "local_map", self.name)))
+
+
 @dataclass(frozen=True)
 class MapperEntry:
     """One mapper name: ``build(**kw)`` makes it (``checkpoint=`` overrides a learned
@@ -206,8 +225,14 @@ MAPPER_REGISTRY: dict[str, MapperEntry] = {
                           "oracle map", OracleMapper.needs),
     "depth": MapperEntry("depth", lambda checkpoint=None, **kw: DepthMapper(**kw), False,
                          "depth projection", DepthMapper.needs),
+    **{f"sim_{m}": MapperEntry(f"sim_{m}", lambda checkpoint=None, m=m, **kw:
+                               ErrorModelMapper(m), False, f"oracle + {MODELS[m].label} errors",
+                               ErrorModelMapper.needs)
+       for m in ("indolayout", "occant", "ans")},
 }
 LEARNED = tuple(n for n, e in MAPPER_REGISTRY.items() if e.learned)
+SIMULATED = tuple(n for n in MAPPER_REGISTRY if n.startswith("sim_"))
+"""Diagnostics (error models in the real env), not methods: ``--mapper all`` leaves them out."""
 MAPPERS = tuple(MAPPER_REGISTRY)
 
 

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from agents.mappers import LEARNED, MAPPER_REGISTRY, MAPPERS, make_mapper
+from agents.mappers import LEARNED, MAPPER_REGISTRY, MAPPERS, SIMULATED, make_mapper
 from agents.navigator import POSE_ESTIMATORS, NavigatorConfig, navigator_config
 from agents.pose_estimation import needs_depth as pose_needs_depth
 from experiments.agent_names import FOLLOWER, LOCAL_POLICIES, PPO_AGENT, navigator_agent
@@ -97,7 +97,7 @@ class PointNavConfig:
 def full_comparison_mappers(checkpoints: list[str]) -> tuple[list[str], list[str]]:
     """(mappers of ``--mapper all`` in table order, learned mappers left out of it because
     they have neither shipped weights nor a ``--checkpoint NAME=PATH``)."""
-    every = [*ALL_ORDER, *(m for m in MAPPERS if m not in ALL_ORDER)]
+    every = [*ALL_ORDER, *(m for m in MAPPERS if m not in ALL_ORDER and m not in SIMULATED)]
     shipped = read_manifest()
     given = {c.partition("=")[0] for c in checkpoints}
     left_out = [m for m in every

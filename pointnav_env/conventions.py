@@ -145,6 +145,9 @@ class GridSpec:
         Cells outside the grid are returned as is; check them with :meth:`contains`.
         """
         p = np.asarray(xy, dtype=np.float64)
+        if p.shape == (2,) and math.isfinite(p[0]) and math.isfinite(p[1]):  # one point: the
+            return np.array([math.floor((self.y_max - p[1]) / self.resolution),  # same IEEE
+                             math.floor((p[0] - self.x_min) / self.resolution)], np.int64)
         col = np.floor((p[..., 0] - self.x_min) / self.resolution)
         row = np.floor((self.y_max - p[..., 1]) / self.resolution)
         return np.stack([row, col], axis=-1).astype(np.int64)

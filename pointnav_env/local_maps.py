@@ -26,6 +26,7 @@ import math
 from functools import lru_cache
 
 import cv2
+import numba
 import numpy as np
 
 from pointnav_env.conventions import (
@@ -72,7 +73,7 @@ def egocentric_crop_matrix(grid: GridSpec, pose: tuple[float, float, float],
 
 def crop_egocentric(layer: np.ndarray, grid: GridSpec, pose: tuple[float, float, float],
                     size: int = LOCAL_MAP_SIZE, resolution: float = LOCAL_MAP_RESOLUTION,
-                    fill: int = 0) -> np.ndarray:
+                    fill: int = 0, matrix: np.ndarray | None = None) -> np.ndarray:
     """Egocentric ``(size, size)`` crop of a top-down layer, nearest neighbour.
 
     Args:
@@ -82,6 +83,7 @@ def crop_egocentric(layer: np.ndarray, grid: GridSpec, pose: tuple[float, float,
         pose: agent ``(x, y, yaw)``, metres and radians CCW from +X, world frame.
         size, resolution: local map cells and cell size (m).
         fill: value of the cells that fall outside ``layer``.
+        matrix: :func:`egocentric_crop_matrix` of these arguments, when the caller has it.
 
     Returns:
         (size, size) array of ``layer``'s dtype: cell (r, c) holds ``layer`` at the world
@@ -103,7 +105,7 @@ def crop_egocentric(layer: np.ndarray, grid: GridSpec, pose: tuple[float, float,
     if src.dtype not in (np.uint8, np.uint16, np.int16, np.float32, np.float64):
         raise TypeError(f"unsupported layer dtype {a.dtype}; use bool, uint8, uint16, int16, "
                         "float32 or float64")
-    m = egocentric_crop_matrix(grid, pose, size, resolution)
+    m = egocentric_crop_matrix(grid, pose, size, resolution) if matrix is None else matrix
     out = cv2.warpAffine(src, m, (size, size), flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
                          borderMode=cv2.BORDER_CONSTANT, borderValue=fill)
     return out.astype(bool) if is_bool else out
@@ -154,6 +156,20 @@ def _ray_cells(size: int, fov_deg: float, n_rays: int
     return cells, centres, exits
 
 
+@numba.njit(cache=True, nogil=True)
+def _first_stops(stops: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """(R,) int64: per ray (a row of ``cells``, flat indices into the bool ``stops``), the
+    first cell that stops it. Every row ends in a stopping sentinel. (Compiled: a ray walk
+    that stops at its first wall instead of gathering all of its cells.)"""
+    first = np.empty(cells.shape[0], np.int64)
+    for i in range(cells.shape[0]):
+        for j in range(cells.shape[1]):
+            if stops[cells[i, j]]:
+                first[i] = cells[i, j]
+                break
+    return first
+
+
 @lru_cache(maxsize=8)
 def _disk(radius: int) -> np.ndarray:
     """(2r + 1, 2r + 1) uint8 kernel of the cells whose centres lie within r + 0.5 cells of
@@ -196,8 +212,7 @@ def visibility_mask(blocking: np.ndarray, fov_deg: float = AMODAL_FOV_DEG, n_ray
         raise ValueError(f"n_rays must be at least 2, got {n_rays}")
     n = b.shape[0]
     cells, centres, exits = _ray_cells(n, float(fov_deg), int(n_rays))
-    stops = np.append(b.ravel(), True)[cells]  # the sentinel (off the map) stops every ray
-    first = cells[np.arange(len(cells)), stops.argmax(axis=1)]
+    first = _first_stops(np.append(b.ravel(), True), cells)  # the sentinel stops every ray
     ends = np.where((first < n * n)[:, None], centres[first], exits)
     poly = np.vstack([[n / 2, float(n)], ends]) - 0.5  # to OpenCV's pixel-centre coordinates
     pts = np.round(poly * (1 << _SHIFT)).astype(np.int32)
@@ -234,10 +249,11 @@ def amodal_local_map(fine_classes: np.ndarray, view_blocking: np.ndarray, grid: 
     if np.shape(fine_classes) != np.shape(view_blocking):
         raise ValueError(f"fine_classes {np.shape(fine_classes)} and view_blocking "
                          f"{np.shape(view_blocking)} must share one grid")
+    m = egocentric_crop_matrix(grid, pose, size, resolution)
     classes = crop_egocentric(np.asarray(fine_classes, np.uint8), grid, pose, size,
-                              resolution, fill=UNKNOWN)
+                              resolution, fill=UNKNOWN, matrix=m)
     blocking = crop_egocentric(np.asarray(view_blocking, bool), grid, pose, size,
-                               resolution, fill=0)
+                               resolution, fill=0, matrix=m)
     visible = visibility_mask(blocking, fov_deg, n_rays, dilate_cells)
     classes[~visible] = UNKNOWN
     return classes

@@ -84,3 +84,16 @@ def test_difficulty_thresholds():
 
 def test_map_classes():
     assert (C.UNKNOWN, C.OCCUPIED, C.FREE) == (0, 1, 2)
+
+
+def test_world_to_cell_one_point_equals_the_batched_path():
+    """The scalar fast path floors the same IEEE quotients as the array path, also on cell
+    boundaries (multiples of the resolution) and for non-finite input."""
+    rng = np.random.default_rng(0)
+    g = C.GridSpec(-24.025, 24.025, 0.05, (961, 961))
+    pts = np.concatenate([rng.uniform(-30, 30, (3000, 2)),
+                          np.round(rng.uniform(-30, 30, (3000, 2)) * 20) / 20])
+    batched = g.world_to_cell(pts)
+    assert all(np.array_equal(g.world_to_cell(p), b) for p, b in zip(pts, batched, strict=True))
+    odd = np.array([np.nan, 1.0])
+    assert np.array_equal(g.world_to_cell(odd), g.world_to_cell(odd[None])[0])

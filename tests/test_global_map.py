@@ -11,6 +11,7 @@ from agents.global_map import (
     GlobalMapConfig,
     explored_mask,
     global_grid,
+    mark_trail,
     new_global_map,
     planning_obstacles,
     probs_to_channels,
@@ -221,3 +222,20 @@ def test_inplace_and_bad_input() -> None:
         register(g, np.zeros((3, 128, 128)), (0.0, 0.0, 0.0), CFG)
     with pytest.raises(ValueError, match="new_global_map"):
         register(g.astype(np.float64), local_map(), (0.0, 0.0, 0.0), CFG)
+
+
+def test_mark_trail_lines_single_cells_and_bits() -> None:
+    cfg = GlobalMapConfig(size=21)  # 0.05 m cells, origin at cell (10, 10)
+    grid = global_grid(cfg)
+    seen = np.zeros((21, 21), bool)
+    mark_trail(seen, grid, np.array([0.0, 0.0]), np.array([0.25, 0.0]))  # 5 cells east
+    assert seen.sum() == 6 and seen[10, 10:16].all()
+    mark_trail(seen, grid, np.array([0.25, 0.0]), np.array([0.26, 0.01]))  # a turn, one cell
+    assert seen.sum() == 6
+    bits = np.full((21, 21), 0b100, np.uint8)
+    mark_trail(bits, grid, np.array([0.0, 0.0]), np.array([0.0, 0.0]), value=0b1)
+    mark_trail(bits, grid, np.array([0.0, 0.1]), np.array([0.0, -0.1]), value=0b10)
+    assert bits[10, 10] == 0b111 and bits[8, 10] == bits[12, 10] == 0b110
+    assert np.count_nonzero(bits != 0b100) == 5
+    mark_trail(seen, grid, np.array([5.0, 5.0]), np.array([5.0, 5.0]))  # off the grid: no-op
+    assert seen.sum() == 6

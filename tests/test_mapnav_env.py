@@ -9,7 +9,8 @@ import pytest
 
 import agents  # noqa: F401  (registers IndoMapNav-v0)
 from agents.global_map import classes_to_channels, probs_to_channels
-from agents.mapnav_env import CHANNELS, or_pool, pack, unpack
+from agents.map_kernels import refresh_map_bits, unpack_planes
+from agents.mapnav_env import CHANNELS
 from agents.mappers import make_mapper, one_hot
 from agents.navigator import Navigator
 from pointnav_env.measures import STOP
@@ -55,11 +56,11 @@ def test_observation_layers_and_crops():
     obs, _ = env.reset(seed=1)
     e = env.unwrapped
     layers = e.layers()
-    assert np.array_equal(unpack(e.bits) > 0, layers)  # the bit planes are the layers
+    assert np.array_equal(unpack_planes(e.bits, 5, 1) > 0, layers)  # the bit planes are the layers
     for _ in range(12):
         obs, *_ = env.step(1)
     layers = e.layers()
-    assert np.array_equal(unpack(e.bits) > 0, layers)
+    assert np.array_equal(unpack_planes(e.bits, 5, 1) > 0, layers)
     fine, coarse = obs["map_fine"], obs["map_coarse"]
     assert fine.shape == coarse.shape == (len(CHANNELS), 64, 64)
     assert set(np.unique(fine)) <= {0, 255}
@@ -74,13 +75,22 @@ def test_observation_layers_and_crops():
     assert obs["prev_action"].tolist() == [0, 1, 0, 0, 0]
 
 
-def test_or_pool_and_pack():
+def test_bit_plane_kernels():
     rng = np.random.default_rng(0)
     bits = rng.integers(0, 32, (8, 8)).astype(np.uint8)
-    pooled = or_pool(bits, 4)
-    assert pooled[1, 0] == np.bitwise_or.reduce(bits[4:8, 0:4].ravel())
-    layers = rng.random((3, 5, 5)) > 0.5
-    assert np.array_equal(unpack(pack(layers))[:3] > 0, layers)
+    pooled = unpack_planes(bits, 5, 4)
+    block = np.bitwise_or.reduce(bits[4:8, 0:4].ravel())
+    assert pooled.shape == (5, 2, 2)
+    assert pooled[:, 1, 0].tolist() == [255 * ((block >> k) & 1) for k in range(5)]
+    assert np.array_equal(unpack_planes(bits, 5, 1),
+                          255 * ((bits[None] >> np.arange(5)[:, None, None]) & 1))
+    window = rng.choice(np.float32([0.0, 0.3, 0.6, 0.61, 1.0]), (2, 8, 8))
+    out = bits.copy()
+    refresh_map_bits(out, window, 0.6, 0b11000)
+    explored = window[1] > 0.6
+    obstacle = explored & (window[0] > 0.6)
+    expect = (bits & 0b11000) | obstacle | ((explored & ~obstacle) << 1) | (explored << 2)
+    assert np.array_equal(out, expect)
 
 
 def test_env_checkers_and_determinism():
@@ -103,3 +113,38 @@ def test_env_checkers_and_determinism():
         assert ra == rb
     with pytest.raises(ValueError, match="chooses its own sensors"):
         gym.make("IndoMapNav-v0", sensors=("rgb",), **KW)
+
+
+def test_mapper_errors_corrupt_the_map_deterministically():
+    """With an error model the map differs from the clean one, the same way in two envs and
+    as ErrorModelMapper's maps registered by hand; the identity model changes nothing."""
+    from agents.global_map import new_global_map, register_into
+    from agents.map_errors import CLASSES, ErrorModel, n_bins
+
+    conf = np.tile(np.eye(CLASSES), (n_bins(), 1, 1))
+    conf[:, 2] = [0.1, 0.2, 0.7]  # free cells called unknown 10 %, occupied 20 %
+    noisy = ErrorModel(conf, block=4)
+    ident = ErrorModel(np.tile(np.eye(CLASSES), (n_bins(), 1, 1)))
+    envs = {name: gym.make("IndoMapNav-v0", map_errors=model, **KW).unwrapped
+            for name, model in [("clean", None), ("ident", ident), ("a", noisy), ("b", noisy)]}
+    plain = gym.make("IndoPointNav-v0", sensors=("local_map", "pose"), **KW)
+    obs, _ = plain.reset(seed=3)
+    for e in envs.values():
+        e.reset(seed=3)
+    by_hand = new_global_map(envs["a"].map_config)
+    for t in range(15):
+        register_into(by_hand, probs_to_channels(one_hot(noisy.corrupt_frame(obs["local_map"]))),
+                      tuple(obs["pose"]), envs["a"].map_config)
+        act = 1 if t % 3 else 2
+        obs, *_ = plain.step(act)
+        for e in envs.values():
+            e.step(act)
+    g = {k: e.global_map for k, e in envs.items()}
+    assert np.array_equal(g["clean"], g["ident"]) and np.array_equal(g["a"], g["b"])
+    assert not np.array_equal(g["clean"], g["a"])
+    register_into(by_hand, probs_to_channels(one_hot(noisy.corrupt_frame(obs["local_map"]))),
+                  tuple(obs["pose"]), envs["a"].map_config)
+    assert np.array_equal(by_hand, g["a"])
+    hallucinated = (g["a"][0] > 0.6) & (g["a"][1] > 0.6) & ~((g["clean"][0] > 0.6)
+                                                            & (g["clean"][1] > 0.6))
+    assert hallucinated.sum() > 20
