@@ -39,15 +39,17 @@ class AutoStop(gym.Wrapper):
     """``IndoPointNav-v0`` for a policy over the three motions: each step's STOP is decided by
     :func:`rule_action` from the observation the policy acted on."""
 
-    def __init__(self, env: gym.Env, stop_distance: float = STOP_DISTANCE) -> None:
+    def __init__(self, env: gym.Env, stop_distance: float = STOP_DISTANCE,
+                 goal_key: str = "pointgoal_with_gps_compass") -> None:
         super().__init__(env)
         self.action_space = spaces.Discrete(len(MOTIONS))
         self.stop_distance = float(stop_distance)
+        self.goal_key = goal_key  # an observation whose first entry is the goal distance (m)
         self._goal: np.ndarray | None = None
 
     def reset(self, **kwargs: Any):
         obs, info = self.env.reset(**kwargs)
-        self._goal = obs["pointgoal_with_gps_compass"]
+        self._goal = obs[self.goal_key]
         return obs, info
 
     def step(self, action):
@@ -55,7 +57,7 @@ class AutoStop(gym.Wrapper):
             raise RuntimeError("call reset() before step()")
         obs, reward, term, trunc, info = self.env.step(
             rule_action(self._goal, int(action), self.stop_distance))
-        self._goal = obs["pointgoal_with_gps_compass"]
+        self._goal = obs[self.goal_key]
         return obs, reward, term, trunc, info
 
 SHIPPED_E2E = WEIGHTS / "e2e_ppo.zip"

@@ -13,9 +13,11 @@ Per local-map cell the model holds P(predicted class | true class), a 3 x 3 conf
 
 Missed obstacles are the occupied row's mass on free and unknown, hallucinated ones the
 occupied column's mass in the other rows. Errors of real mappers come in blobs, not salt and
-pepper: the uniform draws that pick each cell's predicted class are shared by blocks of
-``block`` x ``block`` cells (one draw per block, each cell then reads its own bin's row),
-``block`` fitted so that the corrupted maps' error blobs have the mapper's mean size.
+pepper: the uniform draw that picks each cell's predicted class comes from a smooth random
+field (white noise blurred by a Gaussian of ``sigma`` cells, mapped through the normal CDF, so
+each cell's draw is still uniform and its rates the fitted ones, while neighbours err
+together); ``sigma`` is fitted so that the corrupted maps' error blobs have the mapper's mean
+size (0: independent cells).
 
 :func:`fit` counts confusions on (truth, prediction) pairs; :meth:`ErrorModel.corrupt`
 draws a corrupted class map. Shipped models: ``agents/weights/map_errors_<mapper>.json``
@@ -33,6 +35,7 @@ from typing import Any
 
 import cv2
 import numpy as np
+from scipy import special
 
 from pointnav_env.conventions import LOCAL_MAP_RESOLUTION, LOCAL_MAP_SIZE
 
@@ -96,11 +99,12 @@ def confusion_counts(truth: np.ndarray, pred: np.ndarray) -> np.ndarray:
 class ErrorModel:
     """P(predicted class | true class) per (range, side, edge) bin; see the module docstring.
 
-    ``confusion``: (n_bins, 3, 3) float64, rows sum to 1. ``block``: cells per side of a
-    shared draw. ``meta``: what it was fitted on (mapper, frames, command, code version)."""
+    ``confusion``: (n_bins, 3, 3) float64, rows sum to 1. ``sigma``: the draws' correlation
+    length (cells, >= 0). ``meta``: what it was fitted on (mapper, frames, command, code
+    version)."""
 
     confusion: np.ndarray
-    block: int = 1
+    sigma: float = 0.0
     meta: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -109,13 +113,13 @@ class ErrorModel:
             raise ValueError(f"confusion must be ({n_bins()}, 3, 3), got {c.shape}")
         if not np.allclose(c.sum(-1), 1.0, atol=1e-6) or (c < 0).any():
             raise ValueError("every confusion row must be a probability distribution")
-        if int(self.block) < 1 or LOCAL_MAP_SIZE % int(self.block):
-            raise ValueError(f"block must divide {LOCAL_MAP_SIZE}, got {self.block}")
-        self.confusion, self.block = c, int(self.block)
+        if not float(self.sigma) >= 0.0:
+            raise ValueError(f"sigma must be >= 0 cells, got {self.sigma}")
+        self.confusion, self.sigma = c, float(self.sigma)
         self._cumulative = np.cumsum(c, axis=-1)
 
     @classmethod
-    def from_counts(cls, counts: np.ndarray, block: int = 1, prior: float = 1.0,
+    def from_counts(cls, counts: np.ndarray, sigma: float = 0.0, prior: float = 1.0,
                     meta: dict[str, Any] | None = None) -> ErrorModel:
         """The smoothed estimate: each row's counts plus ``prior`` x (the pooled row of
         its true class over all bins, normalised), normalised (sparse bins fall back to
@@ -125,18 +129,14 @@ class ErrorModel:
         pooled = pooled / np.maximum(pooled.sum(-1, keepdims=True), 1.0)
         pooled[pooled.sum(-1) == 0] = np.eye(CLASSES)[pooled.sum(-1) == 0]
         smoothed = counts + prior * pooled[None]
-        return cls(smoothed / smoothed.sum(-1, keepdims=True), block, dict(meta or {}))
+        return cls(smoothed / smoothed.sum(-1, keepdims=True), sigma, dict(meta or {}))
 
     def corrupt(self, truth: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """(H, W) uint8 true classes -> (H, W) uint8 classes drawn from the model: cell
         (r, c) takes the first class whose cumulative probability in its bin's row of its
-        true class exceeds the block's uniform draw."""
+        true class exceeds the cell's uniform draw (see :func:`smooth_uniform`)."""
         t = np.asarray(truth, np.uint8)
-        h, w = t.shape
-        b = self.block
-        u = rng.random((h // b, w // b))
-        if b > 1:
-            u = np.repeat(np.repeat(u, b, axis=0), b, axis=1)
+        u = smooth_uniform(t.shape, self.sigma, rng)
         cum = self._cumulative[cell_bins(t), t]  # (H, W, 3)
         return np.minimum((u[..., None] >= cum).sum(-1), CLASSES - 1).astype(np.uint8)
 
@@ -153,7 +153,7 @@ class ErrorModel:
 
         return write_json(path, {"format": "indopointnav-map-errors-v1",
                                  "range_edges": list(RANGE_EDGES), "centre_deg": CENTRE_DEG,
-                                 "edge_cells": EDGE_CELLS, "block": self.block,
+                                 "edge_cells": EDGE_CELLS, "sigma": self.sigma,
                                  "confusion": np.round(self.confusion, 6).tolist(),
                                  "meta": self.meta})
 
@@ -172,10 +172,27 @@ class ErrorModel:
                 raise ValueError("its bins differ from this code's (refit it)")
             conf = np.asarray(d["confusion"], np.float64)
             conf = conf / conf.sum(-1, keepdims=True)  # undo the file's 6-digit rounding
-            return cls(conf, d["block"], d.get("meta", {}))
+            return cls(conf, d["sigma"], d.get("meta", {}))
         except (KeyError, TypeError, ValueError, json.JSONDecodeError) as e:
             raise ValueError(f"{p} is not a valid mapper error model ({e}); refit it with "
                              "`python -m experiments.fit_map_errors`") from e
+
+
+def smooth_uniform(shape: tuple[int, int], sigma: float, rng: np.random.Generator
+                   ) -> np.ndarray:
+    """(H, W) float64 draws, each uniform on [0, 1), correlated over ``sigma`` cells: white
+    Gaussian noise (drawn 3 sigma beyond the edges, so the border is like the inside) blurred
+    by a Gaussian of ``sigma`` cells, divided by its exact standard deviation and mapped
+    through the normal CDF. ``sigma`` 0: independent uniforms."""
+    h, w = shape
+    if sigma <= 0:
+        return rng.random((h, w))
+    pad = int(math.ceil(3 * sigma))
+    noise = rng.standard_normal((h + 2 * pad, w + 2 * pad)).astype(np.float32)
+    k = cv2.getGaussianKernel(2 * pad + 1, sigma).astype(np.float64)[:, 0]
+    field = cv2.sepFilter2D(noise, cv2.CV_32F, k, k, borderType=cv2.BORDER_REFLECT)
+    std = float(np.sum(k ** 2))  # separable: sqrt(sum k^2)^2
+    return special.ndtr(field[pad:pad + h, pad:pad + w].astype(np.float64) / std)
 
 
 def shipped_error_model(mapper: str) -> ErrorModel:

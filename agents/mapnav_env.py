@@ -19,55 +19,26 @@ train frames by ``experiments.fit_map_errors``; draws seeded by the frame, so th
 always gives the same map, as a mapper's does), so that a policy trained here sees maps like
 those the mapper will give it.
 
-Observation (``Dict``):
-    ``map_fine``   (5, 64, 64) uint8 in {0, 255}: egocentric crop at 0.05 m (3.2 m a side),
-                   the agent at the centre facing up (row 0 ahead); channels ``CHANNELS``:
-                   obstacle, free (explored, not obstacle), explored, collision marks, trail.
-    ``map_coarse`` (5, 64, 64) uint8: the same at 0.2 m (12.8 m), each cell the OR of the 4 x 4
-                   fine cells it covers (a thin wall survives the coarser scale).
-    ``goal``       (3,) float32: distance (m), cos and sin of the bearing (CCW from the
-                   heading) of the goal, from ``pointgoal_with_gps_compass``.
-    ``prev_action`` (5,) float32: one-hot of the previous action (0-3; last entry: none yet).
-
-``global_map``, ``trail`` and ``collisions`` are the full maps (for tests and pictures);
-``bits`` holds the five channels as bit planes of one uint8 grid (the trail and collision
-marks only there), updated where each step changed the map, so that a crop is one
-``cv2.warpAffine``.
+The observation is :class:`agents.map_memory.MapMemory`'s (``map_fine``, ``map_coarse``: (5, 64,
+64) uint8 egocentric crops at 0.05 and 0.2 m; ``goal``; ``prev_action``); ``memory`` holds the
+map (``global_map``, ``trail`` and ``collisions`` are its full maps, for tests and pictures).
 """
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
-import cv2
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from agents.collision_marks import collision_patch_cells
-from agents.global_map import (
-    GlobalMapConfig,
-    classes_to_channels,
-    explored_cells,
-    global_grid,
-    mark_trail,
-    new_global_map,
-    obstacle_mask,
-    register_into,
-)
+from agents.global_map import GlobalMapConfig, classes_to_channels
 from agents.map_errors import ErrorModel, shipped_error_model
-from agents.map_kernels import refresh_map_bits, unpack_planes
-from pointnav_env.env import MOVE_FORWARD, IndoPointNavEnv
-from pointnav_env.sensors import MAX_RANGE
-from pointnav_env.waypoint_env import egocentric_centre_matrix
+from agents.map_memory import ACTIONS, CHANNELS, MapMemory, observation_space
+from pointnav_env.env import IndoPointNavEnv
 
-CHANNELS = ("obstacle", "free", "explored", "collisions", "trail")
-CROP = 64
-FINE_RESOLUTION = 0.05
-COARSE_FACTOR = 4  # coarse cells are 4 x 4 fine cells: 0.2 m
 SENSORS = ("local_map", "pose", "pointgoal_with_gps_compass")
-ACTIONS = 4
+__all__ = ["CHANNELS", "SENSORS", "IndoMapNavEnv"]
 
 
 class IndoMapNavEnv(gym.Env):
@@ -86,39 +57,26 @@ class IndoMapNavEnv(gym.Env):
         self.map_errors = (shipped_error_model(map_errors) if isinstance(map_errors, str)
                            else map_errors)
         self.task = IndoPointNavEnv(split, sensors=SENSORS, **pointnav)
-        self.map_config = map_config or GlobalMapConfig()
-        self.grid = global_grid(self.map_config)
-        self.collision_ratio, self.collision_length = collision_ratio, int(collision_length)
-        self.agent_radius_mark = float(agent_radius_mark)
+        self.memory = MapMemory(map_config, forward_step=self.task.config.forward_step,
+                                collision_ratio=collision_ratio,
+                                collision_length=collision_length,
+                                agent_radius_mark=agent_radius_mark)
+        self.map_config = self.memory.map_config
         self.action_space = spaces.Discrete(ACTIONS)
-        crop = spaces.Box(0, 255, (len(CHANNELS), CROP, CROP), np.uint8)
-        self.observation_space = spaces.Dict({
-            "map_fine": crop, "map_coarse": crop,
-            "goal": spaces.Box(np.array([0.0, -1.0, -1.0], np.float32),
-                               np.array([MAX_RANGE, 1.0, 1.0], np.float32),
-                               dtype=np.float32),
-            "prev_action": spaces.Box(0.0, 1.0, (ACTIONS + 1,), np.float32)})
-        n = self.map_config.size
-        self.global_map = new_global_map(self.map_config)
-        self.bits = np.zeros((n, n), np.uint8)
+        self.observation_space = observation_space()
 
     # --- gym API ------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         super().reset(seed=seed)
         obs, info = self.task.reset(seed=seed, options=options)
-        self.global_map[:] = 0.0
-        self.bits[:] = 0
-        self._pose: np.ndarray | None = None
-        self._prev: int | None = None
-        self._update(obs, None)
-        return self._observation(obs), info
+        self.memory.reset()
+        return self._update(obs, None), info
 
     def step(self, action: int | np.integer
              ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.task.step(action)
-        self._update(obs, int(action))
-        return self._observation(obs), reward, terminated, truncated, info
+        return self._update(obs, int(action)), reward, terminated, truncated, info
 
     @property
     def episode(self):
@@ -133,71 +91,34 @@ class IndoMapNavEnv(gym.Env):
         self.task.close()
 
     # --- the agent's map ------------------------------------------------------------------
-    def _update(self, obs: dict[str, np.ndarray], action: int | None) -> None:
-        """Register this step's local map at the sensed pose, mark the trail and, after a
-        forward step that barely moved, a collision patch; refresh ``bits`` where changed."""
-        pose = np.asarray(obs["pose"], np.float64)
-        if action == MOVE_FORWARD and self._pose is not None:
-            moved = float(np.hypot(*(pose[:2] - self._pose[:2])))
-            if moved < self.collision_ratio * self.task.config.forward_step:
-                cells = collision_patch_cells(self.grid, pose, 1, self.collision_length,
-                                              self.agent_radius_mark)
-                self.bits[cells[:, 0], cells[:, 1]] |= 1 << CHANNELS.index("collisions")
+    def _update(self, obs: dict[str, np.ndarray], action: int | None) -> dict[str, np.ndarray]:
+        """Register this step's (optionally corrupted) local map; the policy's observation."""
         local = obs["local_map"]
         if self.map_errors is not None:
             local = self.map_errors.corrupt_frame(local)
-        win = register_into(self.global_map, classes_to_channels(local), tuple(pose),
-                            self.map_config)
-        if win is not None:
-            refresh_map_bits(self.bits[win], self.global_map[:, win[0], win[1]],
-                             self.map_config.threshold, BITS_KEPT)
-        start = pose[:2] if self._pose is None else self._pose[:2]
-        mark_trail(self.bits, self.grid, start, pose[:2],
-                   value=1 << CHANNELS.index("trail"))
-        self._pose, self._prev = pose, action
+        self.memory.update(classes_to_channels(local), obs["pose"], action)
+        return self.memory.observation(obs["pointgoal_with_gps_compass"])
+
+    @property
+    def global_map(self) -> np.ndarray:
+        """(2, size, size) float32 ``[P(occ | exp), P(exp)]`` map so far."""
+        return self.memory.global_map
+
+    @property
+    def bits(self) -> np.ndarray:
+        """(size, size) uint8 bit planes of ``CHANNELS``."""
+        return self.memory.bits
 
     def layers(self, window: tuple[slice, slice] | None = None) -> np.ndarray:
         """(5, H, W) bool ``CHANNELS`` of the whole map, or of a (rows, cols) window."""
-        win = window or (slice(None), slice(None))
-        g = self.global_map[:, win[0], win[1]]
-        obstacle = obstacle_mask(g, self.map_config.threshold)
-        explored = explored_cells(g, self.map_config.threshold)
-        return np.stack([obstacle, explored & ~obstacle, explored, self._plane("collisions", win),
-                         self._plane("trail", win)])
-
-    def _plane(self, channel: str, window: tuple[slice, slice] | None = None) -> np.ndarray:
-        """Bool plane of a marked channel (collisions, trail), read from ``bits``."""
-        win = window or (slice(None), slice(None))
-        return (self.bits[win] & (1 << CHANNELS.index(channel))) != 0
+        return self.memory.layers(window)
 
     @property
     def trail(self) -> np.ndarray:
         """(size, size) bool: the cells the agent's centre has crossed."""
-        return self._plane("trail")
+        return self.memory.plane("trail")
 
     @property
     def collisions(self) -> np.ndarray:
         """(size, size) bool: the collision patches marked so far."""
-        return self._plane("collisions")
-
-    def _crop_bits(self, size: int, resolution: float) -> np.ndarray:
-        """(size, size) uint8 crop of ``bits``, egocentric around the current pose."""
-        m = egocentric_centre_matrix(self.grid, tuple(self._pose), size, resolution)
-        return cv2.warpAffine(self.bits, m, (size, size),
-                              flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
-                              borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-
-    def _observation(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        fine = unpack_planes(self._crop_bits(CROP, FINE_RESOLUTION), len(CHANNELS), 1)
-        coarse = unpack_planes(self._crop_bits(CROP * COARSE_FACTOR, FINE_RESOLUTION),
-                               len(CHANNELS), COARSE_FACTOR)
-        rho, phi = float(obs["pointgoal_with_gps_compass"][0]), float(
-            obs["pointgoal_with_gps_compass"][1])
-        prev = np.zeros(ACTIONS + 1, np.float32)
-        prev[ACTIONS if self._prev is None else self._prev] = 1.0
-        return {"map_fine": fine, "map_coarse": coarse,
-                "goal": np.array([rho, math.cos(phi), math.sin(phi)], np.float32),
-                "prev_action": prev}
-
-
-BITS_KEPT = (1 << CHANNELS.index("collisions")) | (1 << CHANNELS.index("trail"))
+        return self.memory.plane("collisions")

@@ -5,6 +5,8 @@
     <mapper>[@<policy>]      the navigator with a mapper (a registry name or a checkpoint
                              ``.pt``) and a local policy: ``heuristic`` (the default, written
                              without a suffix) or ``learned``
+    <mapper>@map_ppo         the map-PPO policy (agents.map_ppo) on that mapper's maps instead
+                             of the navigator's A* and local policy
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from dataclasses import dataclass
 FOLLOWER = "follower"
 PPO_AGENT = "ppo"
 LOCAL_POLICIES = ("heuristic", "learned")
+MAP_PPO = "map_ppo"
 
 
 @dataclass(frozen=True)
@@ -32,6 +35,11 @@ class AgentName:
     def learned_local_policy(self) -> bool:
         return self.policy == "learned"
 
+    @property
+    def map_ppo(self) -> bool:
+        """The map-PPO policy drives instead of the navigator (same mapper and sensors)."""
+        return self.policy == MAP_PPO
+
 
 def parse_agent(name: str) -> AgentName:
     """``name`` -> :class:`AgentName`; an unknown local policy is a ``ValueError``."""
@@ -39,9 +47,9 @@ def parse_agent(name: str) -> AgentName:
         return AgentName(name)
     mapper, _, policy = name.partition("@")
     policy = policy or "heuristic"
-    if policy not in LOCAL_POLICIES:
+    if policy not in (*LOCAL_POLICIES, MAP_PPO):
         raise ValueError(f"unknown local policy {policy!r} in agent {name!r}; valid: "
-                         + ", ".join(LOCAL_POLICIES))
+                         + ", ".join((*LOCAL_POLICIES, MAP_PPO)))
     return AgentName(name, mapper, policy)
 
 

@@ -12,7 +12,7 @@ and every ``--every``-th step's RGB and amodal ground-truth local map are kept. 
 the held-out IoU of its own maps against that of ground truth corrupted by its model
 (both against the truth), missed (true occupied called free or unknown) and hallucinated
 (true free called occupied) rates by range, and the mean error-blob size that picks
-``block``. Writes ``fit.json`` (rows, config, code version), ``fit.md`` and ``fit.png``
+``sigma``. Writes ``fit.json`` (rows, config, code version), ``fit.md`` and ``fit.png``
 (truth | mapper | model draw on held-out frames) under ``--out``; ``--ship`` writes the
 models to ``agents/weights/map_errors_<mapper>.json``.
 """
@@ -39,7 +39,7 @@ from agents.map_errors import (
 from pointnav_env.png import write_figure
 from pointnav_env.provenance import provenance, write_atomic, write_json
 
-BLOCKS = (1, 2, 4, 8)
+SIGMAS = (0.0, 1.0, 2.0, 4.0, 8.0, 16.0)
 
 
 @dataclass
@@ -144,23 +144,24 @@ def blob_size(truth: np.ndarray, pred: np.ndarray) -> float:
 
 def fit_one(name: str, truth: np.ndarray, pred: np.ndarray, fit: np.ndarray,
             cfg: FitConfig) -> tuple[ErrorModel, dict[str, Any]]:
-    """The mapper's model (block chosen on the fitting houses) and its held-out check."""
+    """The mapper's model (sigma chosen on the fitting houses) and its held-out check."""
     counts = confusion_counts(truth[fit], pred[fit])
     target = blob_size(truth[fit], pred[fit])
     rng = np.random.default_rng(cfg.seed)
     sizes = {}
-    for b in BLOCKS:
-        model = ErrorModel.from_counts(counts, block=b)
-        sizes[b] = blob_size(truth[fit], np.stack([model.corrupt(t, rng) for t in truth[fit]]))
-    block = min(BLOCKS, key=lambda b: abs(sizes[b] - target))
-    model = ErrorModel.from_counts(counts, block=block, meta={
+    for sigma in SIGMAS:
+        model = ErrorModel.from_counts(counts, sigma=sigma)
+        sizes[sigma] = blob_size(truth[fit], np.stack([model.corrupt(t, rng)
+                                                        for t in truth[fit]]))
+    sigma = min(SIGMAS, key=lambda b: abs(sizes[b] - target))
+    model = ErrorModel.from_counts(counts, sigma=sigma, meta={
         "mapper": name, "fit_frames": int(fit.sum()), "split": cfg.split,
         "num_scenes": cfg.num_scenes - cfg.holdout, "backend": cfg.backend,
         "blob_size_mapper": round(target, 2),
-        "blob_size_by_block": {str(k): round(v, 2) for k, v in sizes.items()}})
+        "blob_size_by_sigma": {str(k): round(v, 2) for k, v in sizes.items()}})
     held = ~fit
     drawn = np.stack([model.corrupt(t, rng) for t in truth[held]])
-    row = {"mapper": name, "block": block, "fit_frames": int(fit.sum()),
+    row = {"mapper": name, "sigma": sigma, "fit_frames": int(fit.sum()),
            "heldout_frames": int(held.sum()),
            "mapper_heldout": {**iou(truth[held], pred[held]),
                               **error_rates(truth[held], pred[held]),
@@ -168,7 +169,7 @@ def fit_one(name: str, truth: np.ndarray, pred: np.ndarray, fit: np.ndarray,
            "model_heldout": {**iou(truth[held], drawn), **error_rates(truth[held], drawn),
                              "blob_size": round(blob_size(truth[held], drawn), 2)},
            "blob_size_fit": round(target, 2),
-           "blob_size_by_block": {str(k): round(v, 2) for k, v in sizes.items()}}
+           "blob_size_by_sigma": {str(k): round(v, 2) for k, v in sizes.items()}}
     model.meta["heldout"] = {k: row[k] for k in ("mapper_heldout", "model_heldout")}
     return model, row
 
@@ -210,7 +211,7 @@ def run(cfg: FitConfig) -> list[dict[str, Any]]:
 def markdown(rows: list[dict[str, Any]], cfg: FitConfig) -> str:
     lines = [f"# Mapper error models ({cfg.split} houses: {cfg.num_scenes - cfg.holdout} "
              f"fit, {cfg.holdout} held out)", "",
-             "| mapper | block | maps | IoU occ | IoU free | mIoU | missed occ (0-1 m) | "
+             "| mapper | sigma | maps | IoU occ | IoU free | mIoU | missed occ (0-1 m) | "
              "hallucinated occ (0-1 m) | error blob (cells) |", "|---|---|---|---|---|---|---|"
              "---|---|"]
     for r in rows:
@@ -218,7 +219,7 @@ def markdown(rows: list[dict[str, Any]], cfg: FitConfig) -> str:
             h = r[f"{kind}_heldout"]
             near_m = np.nanmean(h["missed_by_range"][:2])
             near_h = np.nanmean(h["hallucinated_by_range"][:2])
-            lines.append(f"| {r['mapper']} | {r['block']} | {kind} | {h['iou_occupied']:.3f} | "
+            lines.append(f"| {r['mapper']} | {r['sigma']:g} | {kind} | {h['iou_occupied']:.3f} | "
                          f"{h['iou_free']:.3f} | {h['iou_mean']:.3f} | {near_m:.3f} | "
                          f"{near_h:.3f} | {h['blob_size']:.1f} |")
     lines += ["", "'mapper': the mapper's own maps on the held-out houses' frames; 'model': "

@@ -35,7 +35,13 @@ from tqdm import tqdm
 from agents.mappers import LEARNED, MAPPER_REGISTRY, MAPPERS, SIMULATED, make_mapper
 from agents.navigator import POSE_ESTIMATORS, NavigatorConfig, navigator_config
 from agents.pose_estimation import needs_depth as pose_needs_depth
-from experiments.agent_names import FOLLOWER, LOCAL_POLICIES, PPO_AGENT, navigator_agent
+from experiments.agent_names import (
+    FOLLOWER,
+    LOCAL_POLICIES,
+    MAP_PPO,
+    PPO_AGENT,
+    navigator_agent,
+)
 from experiments.cli import add_parallel_args
 from experiments.pointnav_runner import RunSpec, agent_fingerprint, run_tasks, sensors_for
 from experiments.pointnav_stats import paired_comparisons
@@ -78,6 +84,7 @@ class PointNavConfig:
     nav: dict[str, str] = field(default_factory=dict)  # NavigatorConfig overrides (--nav)
     ppo: bool = False
     ppo_deterministic: bool = False
+    map_ppo: bool = False                # also <mapper>@map_ppo rows (agents.map_ppo)
     image_size: int = 128
     # learned mappers: auto (bf16 on native-bf16 CPUs) | fp32 | bf16
     precision: str = "auto"
@@ -166,9 +173,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="navigator setting, repeatable (e.g. plan.block_cells=2, "
                         "map.aggregation=max, stuck_collisions=8); see agents/navigator.py")
     p.add_argument("--agent", action="append", default=[],
-                   help="extra agents: ppo (the end-to-end PPO baseline; --checkpoint ppo=PATH)")
+                   help="extra agents: ppo (the end-to-end PPO baseline; --checkpoint ppo=PATH), "
+                        "map_ppo (PPO on each --mapper's maps, rows <mapper>@map_ppo beside "
+                        "the navigator's; --checkpoint map_ppo=PATH)")
     p.add_argument("--ppo-deterministic", action="store_true",
-                   help="the PPO agent takes its most likely action (default: samples, seeded)")
+                   help="the PPO agents (ppo, map_ppo) take their most likely action (default: "
+                        "samples, seeded)")
     p.add_argument("--precision", default=d.precision, choices=("auto", "fp32", "bf16"),
                    help="learned mappers' inference: auto = bf16 only on a CPU with native bf16 "
                         "(avx512_bf16 / amx_bf16), else fp32")
@@ -201,7 +211,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _chosen_mappers(a: argparse.Namespace) -> tuple[list[str], bool]:
     """(the run's mappers, whether it is the full comparison ``--mapper all``)."""
-    mappers = a.mapper if a.mapper is not None else ([] if a.agent else ["indolayout"])
+    mappers = a.mapper if a.mapper is not None else (
+        [] if a.agent and MAP_PPO not in a.agent else ["indolayout"])
     if "all" not in mappers:
         return mappers, False
     mappers, unshipped = full_comparison_mappers(a.checkpoint)
@@ -220,8 +231,8 @@ def _config_from_args(a: argparse.Namespace, p: argparse.ArgumentParser) -> Poin
     d = PointNavConfig()
     mappers, full = _chosen_mappers(a)
     for extra in a.agent:
-        if extra != PPO_AGENT:
-            p.error(f"unknown --agent {extra!r}; valid: {PPO_AGENT}")
+        if extra not in (PPO_AGENT, MAP_PPO):
+            p.error(f"unknown --agent {extra!r}; valid: {PPO_AGENT}, {MAP_PPO}")
     cfg = PointNavConfig(
         mappers=mappers, split=a.split, world=a.world,
         num_scenes=_given(a.num_scenes, FULL_NUM_SCENES if full else d.num_scenes),
@@ -234,6 +245,7 @@ def _config_from_args(a: argparse.Namespace, p: argparse.ArgumentParser) -> Poin
         pose_estimator="scan" if a.pose_correction else a.pose_estimator, sliding=a.sliding,
         nav=dict(_key_value(kv, p) for kv in a.nav),
         local_policies=a.local_policy or d.local_policies, ppo=PPO_AGENT in a.agent,
+        map_ppo=MAP_PPO in a.agent,
         ppo_deterministic=a.ppo_deterministic, precision=a.precision, backend=a.backend,
         checkpoints=dict(kv.split("=", 1) for kv in a.checkpoint), fresh=a.fresh)
     if a.weights != "v1":
@@ -254,7 +266,8 @@ def _config_from_args(a: argparse.Namespace, p: argparse.ArgumentParser) -> Poin
 def output_tag(cfg: PointNavConfig, weights: str = "v1") -> str:
     """The run's folder under results/pointnav/: the agents, then every setting that differs
     from the default (noise, pose estimator, sliding, weights), under the dataset or world."""
-    tag = "+".join([Path(m).stem for m in cfg.mappers] + ([PPO_AGENT] if cfg.ppo else []))
+    tag = "+".join([Path(m).stem for m in cfg.mappers] + ([PPO_AGENT] if cfg.ppo else [])
+                   + ([MAP_PPO] if cfg.map_ppo else []))
     if cfg.ppo and cfg.ppo_deterministic:
         tag += "_deterministic"
     if cfg.noise:
@@ -331,6 +344,8 @@ def agent_names(cfg: PointNavConfig) -> list[str]:
     for m in cfg.mappers:
         for pol in cfg.local_policies:
             names.append(navigator_agent(m, pol))
+        if cfg.map_ppo:
+            names.append(navigator_agent(m, MAP_PPO))
     return names
 
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from agents.mappers import LEARNED, MAPPER_REGISTRY, Mapper, make_mapper
 from agents.navigator import Navigator, navigator_config
-from experiments.agent_names import FOLLOWER, PPO_AGENT, parse_agent
+from experiments.agent_names import FOLLOWER, MAP_PPO, PPO_AGENT, parse_agent
 from pointnav_env.episodes import PointNavEpisode
 from pointnav_env.hashing import file_sha256
 from pointnav_env.sensors import episode_start, pose_in_start_frame
@@ -119,6 +119,10 @@ def agent_weights(name: str, checkpoints: dict[str, str]) -> dict[str, str]:
             out["temperature"] = temperature
     if agent.learned_local_policy:
         out["local_policy"] = _weights_sha256(checkpoints.get("local_policy") or SHIPPED)
+    if agent.map_ppo:
+        from agents.map_ppo import SHIPPED_MAP_PPO
+
+        out["map_ppo"] = _weights_sha256(checkpoints.get(MAP_PPO) or SHIPPED_MAP_PPO)
     return out
 
 
@@ -272,6 +276,11 @@ def build_agent(name: str, spec: RunSpec, env=None):
     engine = {"precision": spec.precision, "backend": spec.backends.get(mapper_name, "torch")}
     mapper = TimedMapper(make_mapper(mapper_name, checkpoint=spec.checkpoints.get(mapper_name),
                                      **(engine if learned else {})))
+    if agent.map_ppo:
+        from agents.map_ppo import MapPPOAgent
+
+        return MapPPOAgent(mapper, spec.checkpoints.get(MAP_PPO),
+                           deterministic=spec.ppo_deterministic, seed=spec.seed)
     local = None
     if agent.learned_local_policy:
         from agents.learned_policy import LearnedLocalPolicy

@@ -30,7 +30,8 @@ def label(agent: str) -> str:
     parsed = parse_agent(agent)
     if not parsed.is_navigator:
         return LABELS[agent]
-    suffix = "" if parsed.policy == "heuristic" else f" + {parsed.policy} local policy"
+    suffix = ("" if parsed.policy == "heuristic" else " -> map PPO" if parsed.map_ppo
+              else f" + {parsed.policy} local policy")
     return LABELS.get(parsed.mapper, parsed.mapper) + suffix
 
 

@@ -1,5 +1,5 @@
 """Mapper error models: bins from hand geometry, counts, the smoothed fit, draws that follow
-the fitted rates, blocks, files and their errors."""
+the fitted rates, correlated draws, files and their errors."""
 
 from __future__ import annotations
 
@@ -62,37 +62,38 @@ def test_counts_and_fit_recover_known_rates():
     np.testing.assert_allclose(model.confusion.sum(-1), 1.0)
 
 
-def test_blocks_make_error_blobs_larger():
-    truth = np.stack([_truth(s) for s in range(4)])
+def test_correlated_draws_make_error_blobs_larger():
+    truth = np.stack([_truth(s) for s in range(32)])  # correlated draws: enough area for rates
     conf = np.tile(np.eye(CLASSES), (n_bins(), 1, 1))
     conf[:, 2] = [0.0, 0.2, 0.8]  # free cells hallucinated occupied 20 % of the time
     sizes = {}
-    for block in (1, 8):
-        model = ErrorModel(conf, block=block)
+    for sigma in (0.0, 4.0):
+        model = ErrorModel(conf, sigma=sigma)
         rng = np.random.default_rng(0)
         draws = np.stack([model.corrupt(t, rng) for t in truth])
         cells, blobs = error_blob_size(truth, draws)
-        sizes[block] = cells / blobs
-    assert sizes[8] > 4 * sizes[1]
+        sizes[sigma] = cells / blobs
+        assert (draws[truth == 2] == 1).mean() == pytest.approx(0.2, abs=0.03)  # rates kept
+    assert sizes[4.0] > 4 * sizes[0.0]
 
 
 def test_draws_are_seeded_and_identity_is_exact():
     t = _truth()
     ident = ErrorModel(np.tile(np.eye(CLASSES), (n_bins(), 1, 1)))
     assert np.array_equal(ident.corrupt(t, np.random.default_rng(0)), t)
-    model = ErrorModel.from_counts(confusion_counts(t, np.roll(t, 3, axis=1)), block=2)
+    model = ErrorModel.from_counts(confusion_counts(t, np.roll(t, 3, axis=1)), sigma=2.0)
     a = model.corrupt(t, np.random.default_rng(5))
     assert np.array_equal(a, model.corrupt(t, np.random.default_rng(5)))
     assert a.dtype == np.uint8 and set(np.unique(a)) <= {0, 1, 2}
 
 
 def test_files_round_trip_and_bad_files(tmp_path):
-    model = ErrorModel.from_counts(confusion_counts(_truth(), np.roll(_truth(), 2, 0)), block=4,
+    model = ErrorModel.from_counts(confusion_counts(_truth(), np.roll(_truth(), 2, 0)), sigma=4.0,
                                    meta={"mapper": "toy"})
     path = model.save(tmp_path / "m.json")
     back = ErrorModel.load(path)
     np.testing.assert_allclose(back.confusion, model.confusion, atol=1e-5)
-    assert back.block == 4 and back.meta["mapper"] == "toy"
+    assert back.sigma == 4.0 and back.meta["mapper"] == "toy"
     with pytest.raises(FileNotFoundError, match="fit_map_errors"):
         ErrorModel.load(tmp_path / "missing.json")
     (tmp_path / "bad.json").write_text("{not json")
@@ -103,7 +104,7 @@ def test_files_round_trip_and_bad_files(tmp_path):
     (tmp_path / "bins.json").write_text(json.dumps(d))
     with pytest.raises(ValueError, match="bins differ"):
         ErrorModel.load(tmp_path / "bins.json")
-    with pytest.raises(ValueError, match="block must divide"):
-        ErrorModel(model.confusion, block=3)
+    with pytest.raises(ValueError, match="sigma must be"):
+        ErrorModel(model.confusion, sigma=-1.0)
     with pytest.raises(ValueError, match="no error model for mapper 'nope'"):
         shipped_error_model("nope")

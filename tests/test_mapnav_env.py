@@ -123,7 +123,7 @@ def test_mapper_errors_corrupt_the_map_deterministically():
 
     conf = np.tile(np.eye(CLASSES), (n_bins(), 1, 1))
     conf[:, 2] = [0.1, 0.2, 0.7]  # free cells called unknown 10 %, occupied 20 %
-    noisy = ErrorModel(conf, block=4)
+    noisy = ErrorModel(conf, sigma=2.0)
     ident = ErrorModel(np.tile(np.eye(CLASSES), (n_bins(), 1, 1)))
     envs = {name: gym.make("IndoMapNav-v0", map_errors=model, **KW).unwrapped
             for name, model in [("clean", None), ("ident", ident), ("a", noisy), ("b", noisy)]}
