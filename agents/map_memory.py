@@ -14,7 +14,8 @@ less than ``collision_ratio`` x the step, a collision patch ahead
                    the agent at the centre facing up (row 0 ahead); channels ``CHANNELS``:
                    obstacle, free (explored, not obstacle), explored, collision marks, trail.
     ``map_coarse`` (5, 64, 64) uint8: the same at 0.2 m (12.8 m), each cell the OR of the 4 x 4
-                   fine cells it covers (a thin wall survives the coarser scale).
+                   cells it covers of one 256 x 256 crop at 0.05 m (a thin wall survives the
+                   coarser scale), whose centre 64 x 64 is ``map_fine``.
     ``goal``       (3,) float32: distance (m), cos and sin of the bearing (CCW from the
                    heading) of the goal, from ``pointgoal_with_gps_compass``.
     ``prev_action`` (5,) float32: one-hot of the previous action (0-3; last entry: none yet).
@@ -134,9 +135,10 @@ class MapMemory:
         reading (distance m, bearing rad CCW)."""
         if self.pose is None:
             raise RuntimeError("update() the map at least once before observation()")
-        fine = unpack_planes(self._crop_bits(CROP, FINE_RESOLUTION), len(CHANNELS), 1)
-        coarse = unpack_planes(self._crop_bits(CROP * COARSE_FACTOR, FINE_RESOLUTION),
-                               len(CHANNELS), COARSE_FACTOR)
+        big = self._crop_bits(CROP * COARSE_FACTOR, FINE_RESOLUTION)  # 12.8 m at 0.05 m
+        lo = (CROP * COARSE_FACTOR - CROP) // 2
+        fine = unpack_planes(big[lo:lo + CROP, lo:lo + CROP], len(CHANNELS), 1)  # its centre
+        coarse = unpack_planes(big, len(CHANNELS), COARSE_FACTOR)
         rho, phi = float(pointgoal[0]), float(pointgoal[1])
         prev = np.zeros(ACTIONS + 1, np.float32)
         prev[ACTIONS if self.prev_action is None else self.prev_action] = 1.0

@@ -9,7 +9,10 @@ resets counted in the time, with actuation noise off and on; then the same loop 
 shipped PPO local policy choosing the actions (env + policy inference, batch of one), when
 that policy exists. IndoWaypoint-v0's target is 2,000+ env steps/s per core. Then
 IndoMapNav-v0 (agents.mapnav_env: the registered map, both crops) with random motions
-(forward-biased, no STOP), noise off and on (actuation and odometry); its target is 3,000.
+(forward-biased, no STOP), noise off and on (actuation and odometry), with every house kept
+in memory (``scene_cache``: a training run keeps its houses too; otherwise a house is built
+again, ~0.5 s, whenever the episodes cycle past the default 4; they are built before the
+clock starts); its target is 3,000. Resets (episode sampling, ~14 ms) are counted in the time.
 """
 
 from __future__ import annotations
@@ -80,11 +83,14 @@ def _mapnav(cfg: WaypointBenchConfig, rng: np.random.Generator) -> dict:
     import gymnasium as gym
 
     import agents  # noqa: F401  (registers IndoMapNav-v0)
+    from pointnav_env.scene_sets import split_scene_ids
 
     out = {}
     for noise in (0.0, 1.0):
         env = gym.make("IndoMapNav-v0", split=cfg.split, num_scenes=cfg.num_scenes,
-                       actuation_noise=noise, odometry_noise=noise)
+                       actuation_noise=noise, odometry_noise=noise, scene_cache=cfg.num_scenes)
+        for sid in split_scene_ids(cfg.split, cfg.num_scenes, "v1"):  # build every house first
+            env.unwrapped.sim.load_scene(sid)
         out[f"mapnav_random_noise_{noise:g}"] = _loop(
             env, cfg.mapnav_steps, lambda _o: int(rng.choice([1, 2, 3], p=[0.6, 0.2, 0.2])),
             f"IndoMapNav-v0, noise {noise:g}")

@@ -84,6 +84,7 @@ class IndoPointNavEnv(gym.Env):
     (up axis guessed, floor shifted to z = 0); default: what the episode file says, else
     "world"; scene_up: a scene file's up axis for the "habitat" frame (default "y");
     max_triangles: decimate scene files larger than this (scans; default: never);
+    scene_cache: scene bundles kept in memory (default 4; a house built again costs ~0.5 s);
     image_size: int or (height, width) (default 128); hfov_deg; sensors;
     agent_radius, agent_height, camera_height, forward_step, turn_angle_deg,
     success_distance; allow_sliding; actuation_noise, odometry_noise (multipliers of the
@@ -113,7 +114,8 @@ class IndoPointNavEnv(gym.Env):
                  scenes_dir: str | Path | None = None,
                  content_scenes: Sequence[str] = (ALL_SCENES,),
                  scene_frame: str | None = None, scene_up: str = "y",
-                 max_triangles: int | None = None, world: str = "v1") -> None:
+                 max_triangles: int | None = None, world: str = "v1",
+                 scene_cache: int = 4) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"unknown render_mode {render_mode!r}; valid: "
                              f"{self.metadata['render_modes']} or None")
@@ -132,7 +134,7 @@ class IndoPointNavEnv(gym.Env):
                                 agent_radius=agent_radius, agent_height=agent_height,
                                 camera_height=camera_height, forward_step=forward_step,
                                 turn_angle_deg=turn_angle_deg, allow_sliding=allow_sliding,
-                                scene_files=files)
+                                scene_files=files, scene_cache=int(scene_cache))
         self.success_distance = float(success_distance)
         self.noise = NoiseConfig(actuation=float(actuation_noise), odometry=float(odometry_noise))
         self._odometry = Odometry(self.noise.odometry) if self.noise.odometry > 0 else None

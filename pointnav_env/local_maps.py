@@ -254,6 +254,33 @@ def amodal_local_map(fine_classes: np.ndarray, view_blocking: np.ndarray, grid: 
                               resolution, fill=UNKNOWN, matrix=m)
     blocking = crop_egocentric(np.asarray(view_blocking, bool), grid, pose, size,
                                resolution, fill=0, matrix=m)
+    return _mask_unseen(classes, blocking, fov_deg, n_rays, dilate_cells)
+
+
+def pack_label_layers(fine_classes: np.ndarray, view_blocking: np.ndarray) -> np.ndarray:
+    """(rows, cols) uint8: layout classes {0, 1, 2} in bits 0-1, view blocking in bit 2 (the
+    input of :func:`amodal_local_map_packed`)."""
+    if np.shape(fine_classes) != np.shape(view_blocking):
+        raise ValueError(f"fine_classes {np.shape(fine_classes)} and view_blocking "
+                         f"{np.shape(view_blocking)} must share one grid")
+    return np.asarray(fine_classes, np.uint8) | (np.asarray(view_blocking, np.uint8) << 2)
+
+
+def amodal_local_map_packed(layers: np.ndarray, grid: GridSpec,
+                            pose: tuple[float, float, float], fov_deg: float = AMODAL_FOV_DEG,
+                            dilate_cells: int = 3, *, size: int = LOCAL_MAP_SIZE,
+                            resolution: float = LOCAL_MAP_RESOLUTION, n_rays: int = 361
+                            ) -> np.ndarray:
+    """:func:`amodal_local_map` from :func:`pack_label_layers`' grid: one crop for both
+    layers (the same nearest cells, so the same label), for callers that keep the packed
+    grid (the env's ``local_map`` sensor)."""
+    both = crop_egocentric(layers, grid, pose, size, resolution, fill=UNKNOWN)
+    return _mask_unseen(both & 3, (both & 4) != 0, fov_deg, n_rays, dilate_cells)
+
+
+def _mask_unseen(classes: np.ndarray, blocking: np.ndarray, fov_deg: float, n_rays: int,
+                 dilate_cells: int) -> np.ndarray:
+    """``classes`` (modified) with UNKNOWN outside the visibility mask of ``blocking``."""
     visible = visibility_mask(blocking, fov_deg, n_rays, dilate_cells)
     classes[~visible] = UNKNOWN
     return classes

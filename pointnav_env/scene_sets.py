@@ -14,6 +14,7 @@ maps are cut from.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +28,7 @@ from pointnav_env.conventions import (
     LOCAL_MAP_RESOLUTION,
     GridSpec,
 )
+from pointnav_env.local_maps import pack_label_layers
 from pointnav_env.navmap import NavMap
 from pointnav_env.scenes.scene import Scene
 from pointnav_env.topdown import TopDownMaps, compute_topdown
@@ -130,6 +132,13 @@ class SceneBundle:
     def floor_z(self) -> float:
         """Height (m) of this bundle's storey floor."""
         return self.navmap.topdown.floor_z
+
+    @functools.cached_property
+    def fine_label_layers(self) -> np.ndarray:
+        """(rows, cols) uint8: ``fine_classes`` in bits 0-1 and ``fine.view_blocking`` in
+        bit 2, so that one crop serves the amodal label's two layers
+        (:func:`pointnav_env.local_maps.amodal_local_map_packed`)."""
+        return pack_label_layers(self.fine_classes, self.fine.view_blocking)
 
 
 def build_bundle(scene_id: str, catalog="auto", agent_radius: float = AGENT_RADIUS,

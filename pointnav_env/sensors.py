@@ -110,11 +110,10 @@ class LocalMapSensor(Sensor):
         return spaces.Box(0, 2, (LOCAL_MAP_SIZE, LOCAL_MAP_SIZE), np.uint8)
 
     def observe(self, sim, episode):
-        from pointnav_env.local_maps import amodal_local_map
+        from pointnav_env.local_maps import amodal_local_map_packed
 
         b, a = sim.bundle, sim.agent
-        return amodal_local_map(b.fine_classes, b.fine.view_blocking, b.fine.grid,
-                                (a.x, a.y, a.yaw))
+        return amodal_local_map_packed(b.fine_label_layers, b.fine.grid, (a.x, a.y, a.yaw))
 
 
 class VisibleMapSensor(Sensor):

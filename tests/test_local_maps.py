@@ -411,3 +411,22 @@ def test_visible_map_agrees_with_the_amodal_map(wall_view):
     assert _grow(amodal == OCCUPIED, 2)[visible == OCCUPIED].mean() > 0.97
     # what the camera sees is a subset of the amodal label's known cells
     assert (amodal[visible != UNKNOWN] != UNKNOWN).mean() > 0.97
+
+
+def test_packed_label_layers_give_the_same_amodal_label():
+    """One crop of the packed grid (the env sensor's path) equals the two-layer crops."""
+    from pointnav_env.local_maps import amodal_local_map_packed, pack_label_layers
+    from pointnav_env.scene_sets import build_bundle
+
+    b = build_bundle("house/3", catalog="none")
+    packed = b.fine_label_layers
+    assert np.array_equal(packed, pack_label_layers(b.fine_classes, b.fine.view_blocking))
+    rng = np.random.default_rng(0)
+    free = np.argwhere(b.navmap.navigable)
+    for r, c in free[rng.choice(len(free), 25, replace=False)]:
+        x, y = b.navmap.grid.cell_to_world(np.array([r, c]))
+        pose = (float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
+        expect = amodal_local_map(b.fine_classes, b.fine.view_blocking, b.fine.grid, pose)
+        assert np.array_equal(amodal_local_map_packed(packed, b.fine.grid, pose), expect)
+    with pytest.raises(ValueError, match="share one grid"):
+        pack_label_layers(b.fine_classes, b.fine.view_blocking[:-1])
