@@ -42,16 +42,19 @@ class WaypointBenchConfig:
 
 def _loop(env, steps: int, choose: Callable[[dict], int], desc: str) -> dict[str, float]:
     obs, _ = env.reset(seed=0)
-    episodes = 0
+    episodes, resetting = 0, 0.0
     t0 = time.perf_counter()
     for _ in tqdm(range(steps), desc=desc, leave=False, mininterval=1.0):
         obs, _, term, trunc, _ = env.step(choose(obs))
         if term or trunc:
+            t1 = time.perf_counter()
             obs, _ = env.reset()
+            resetting += time.perf_counter() - t1
             episodes += 1
     wall = time.perf_counter() - t0
     return {"steps": steps, "episodes": episodes, "seconds": round(wall, 2),
-            "steps_per_s": round(steps / wall, 1)}
+            "reset_seconds": round(resetting, 2), "steps_per_s": round(steps / wall, 1),
+            "steps_per_s_without_resets": round(steps / max(wall - resetting, 1e-9), 1)}
 
 
 def run(cfg: WaypointBenchConfig) -> dict:
@@ -105,7 +108,8 @@ def main(argv: list[str] | None = None) -> int:
     results = run(cfg)
     write_json(cfg.out, {"provenance": provenance(asdict(cfg)), **results})
     for k, v in results.items():
-        print(f"{k:22s} {v['steps_per_s']:9.1f} steps/s")
+        print(f"{k:22s} {v['steps_per_s']:9.1f} steps/s ({v['steps_per_s_without_resets']:.1f} "
+              f"without the {v['episodes']} resets)")
     print(f"wrote {cfg.out}")
     return 0
 
