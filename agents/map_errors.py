@@ -14,7 +14,7 @@ Per local-map cell the model holds P(predicted class | true class), a 3 x 3 conf
 Missed obstacles are the occupied row's mass on free and unknown, hallucinated ones the
 occupied column's mass in the other rows. Errors of real mappers come in blobs, not salt and
 pepper: the uniform draw that picks each cell's predicted class comes from a smooth random
-field (white noise blurred by a Gaussian of ``sigma`` cells, mapped through the normal CDF, so
+field (white noise blurred by a Gaussian of ``sigma`` cells, rank-transformed to uniform, so
 each cell's draw is still uniform and its rates the fitted ones, while neighbours err
 together); ``sigma`` is fitted so that the corrupted maps' error blobs have the mapper's mean
 size (0: independent cells).
@@ -35,7 +35,6 @@ from typing import Any
 
 import cv2
 import numpy as np
-from scipy import special
 
 from pointnav_env.conventions import LOCAL_MAP_RESOLUTION, LOCAL_MAP_SIZE
 
@@ -137,8 +136,9 @@ class ErrorModel:
         true class exceeds the cell's uniform draw (see :func:`smooth_uniform`)."""
         t = np.asarray(truth, np.uint8)
         u = smooth_uniform(t.shape, self.sigma, rng)
-        cum = self._cumulative[cell_bins(t), t]  # (H, W, 3)
-        return np.minimum((u[..., None] >= cum).sum(-1), CLASSES - 1).astype(np.uint8)
+        row = cell_bins(t) * CLASSES + t  # the (bin, true class) row of each cell
+        cum = self._cumulative.reshape(-1, CLASSES)
+        return ((u >= cum[row, 0]).astype(np.uint8) + (u >= cum[row, 1])).astype(np.uint8)
 
     def corrupt_frame(self, truth: np.ndarray) -> np.ndarray:
         """:meth:`corrupt` with draws seeded by the frame itself (crc32 of its classes): a
@@ -178,21 +178,39 @@ class ErrorModel:
                              "`python -m experiments.fit_map_errors`") from e
 
 
+FIELD_BANK = 64
+"""Periodic smooth fields precomputed per (shape, sigma); each draw is one of them, circularly
+shifted by a random offset (a shift of a periodic stationary field is another sample)."""
+
+
 def smooth_uniform(shape: tuple[int, int], sigma: float, rng: np.random.Generator
                    ) -> np.ndarray:
-    """(H, W) float64 draws, each uniform on [0, 1), correlated over ``sigma`` cells: white
-    Gaussian noise (drawn 3 sigma beyond the edges, so the border is like the inside) blurred
-    by a Gaussian of ``sigma`` cells, divided by its exact standard deviation and mapped
-    through the normal CDF. ``sigma`` 0: independent uniforms."""
+    """(H, W) float64 draws, each uniform on [0, 1), correlated over ``sigma`` cells: one of
+    :data:`FIELD_BANK` periodic fields of :func:`_field_bank`, circularly shifted by a uniform
+    offset. ``sigma`` 0: independent uniforms."""
     h, w = shape
     if sigma <= 0:
         return rng.random((h, w))
-    pad = int(math.ceil(3 * sigma))
-    noise = rng.standard_normal((h + 2 * pad, w + 2 * pad)).astype(np.float32)
-    k = cv2.getGaussianKernel(2 * pad + 1, sigma).astype(np.float64)[:, 0]
-    field = cv2.sepFilter2D(noise, cv2.CV_32F, k, k, borderType=cv2.BORDER_REFLECT)
-    std = float(np.sum(k ** 2))  # separable: sqrt(sum k^2)^2
-    return special.ndtr(field[pad:pad + h, pad:pad + w].astype(np.float64) / std)
+    bank = _field_bank(h, w, float(sigma))
+    k, dr, dc = int(rng.integers(len(bank))), int(rng.integers(h)), int(rng.integers(w))
+    return np.roll(bank[k], (dr, dc), axis=(0, 1))
+
+
+@lru_cache(maxsize=8)
+def _field_bank(h: int, w: int, sigma: float) -> np.ndarray:
+    """(FIELD_BANK, h, w) float64 periodic smooth fields (seeded, fixed): white noise on the
+    torus blurred by a Gaussian of ``sigma`` cells (in Fourier space), then each field's values
+    replaced by their ranks, (rank + 0.5) / (h w), so that every field is exactly uniform over
+    its cells while neighbours keep their correlation (a Gaussian copula)."""
+    rng = np.random.default_rng(int(sigma * 1000) + 7919 * h + w)
+    fy, fx = np.fft.fftfreq(h)[:, None], np.fft.fftfreq(w)[None, :]
+    transfer = np.exp(-2.0 * (math.pi * sigma) ** 2 * (fx ** 2 + fy ** 2))  # Gaussian, torus
+    noise = rng.standard_normal((FIELD_BANK, h, w))
+    field = np.real(np.fft.ifft2(np.fft.fft2(noise) * transfer)).reshape(FIELD_BANK, -1)
+    ranks = field.argsort(axis=1).argsort(axis=1)  # each field's values -> exactly uniform
+    out = ((ranks + 0.5) / (h * w)).reshape(FIELD_BANK, h, w)
+    out.setflags(write=False)
+    return out
 
 
 def shipped_error_model(mapper: str) -> ErrorModel:
