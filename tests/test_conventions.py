@@ -96,4 +96,5 @@ def test_world_to_cell_one_point_equals_the_batched_path():
     batched = g.world_to_cell(pts)
     assert all(np.array_equal(g.world_to_cell(p), b) for p, b in zip(pts, batched, strict=True))
     odd = np.array([np.nan, 1.0])
-    assert np.array_equal(g.world_to_cell(odd), g.world_to_cell(odd[None])[0])
+    with np.errstate(invalid="ignore"):  # NaN cast to int64: whatever numpy gives, both ways
+        assert np.array_equal(g.world_to_cell(odd), g.world_to_cell(odd[None])[0])
