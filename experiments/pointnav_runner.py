@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.mappers import LEARNED, MAPPER_REGISTRY, Mapper, make_mapper
+from agents.mappers import LEARNED, MAPPER_REGISTRY, SIMULATED, Mapper, make_mapper
 from agents.navigator import Navigator, navigator_config
 from experiments.agent_names import FOLLOWER, MAP_PPO, PPO_AGENT, parse_agent
 from pointnav_env.episodes import PointNavEpisode
@@ -117,6 +117,10 @@ def agent_weights(name: str, checkpoints: dict[str, str]) -> dict[str, str]:
         temperature = shipped_temperature(str(chosen))
         if temperature != 1.0:  # a fitted temperature changes the agent
             out["temperature"] = temperature
+    elif mapper in SIMULATED:  # a refitted error model changes the agent
+        from agents.map_errors import WEIGHTS_DIR
+
+        out["map_errors"] = file_sha256(WEIGHTS_DIR / f"map_errors_{mapper[4:]}.json")
     if agent.learned_local_policy:
         out["local_policy"] = _weights_sha256(checkpoints.get("local_policy") or SHIPPED)
     if agent.map_ppo:

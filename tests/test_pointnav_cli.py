@@ -134,3 +134,19 @@ def test_the_full_comparison_leaves_out_mappers_without_weights(monkeypatch):
     mappers, left_out = pn.full_comparison_mappers(["occant=runs/x/best.pt"])
     assert "occant" in mappers and "occant" not in left_out
     assert mappers.index("oracle") < mappers.index("ans") < mappers.index("indolayout")
+
+
+def test_simulated_mappers_fingerprint_their_error_model(tmp_path, monkeypatch):
+    """A refitted error model (another file) gives sim_<mapper> agents a new fingerprint, so
+    their old records are played again; the map-PPO policy's file counts the same way."""
+    import agents.map_errors as me
+    from experiments.pointnav_runner import RunSpec, agent_fingerprint, agent_weights
+
+    spec = RunSpec({"split": "train"}, {}, 0, 500)
+    before = agent_fingerprint("sim_indolayout", spec)
+    (tmp_path / "map_errors_indolayout.json").write_text("{}")
+    monkeypatch.setattr(me, "WEIGHTS_DIR", tmp_path)
+    assert agent_fingerprint("sim_indolayout", spec) != before
+    policy = tmp_path / "p.pt"
+    policy.write_bytes(b"policy")
+    assert agent_weights("oracle@map_ppo", {"map_ppo": str(policy)})["map_ppo"]
