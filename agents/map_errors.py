@@ -71,6 +71,11 @@ def _geometry_bins(size: int = LOCAL_MAP_SIZE) -> np.ndarray:
     return out
 
 
+def range_bins(size: int = LOCAL_MAP_SIZE) -> np.ndarray:
+    """(size, size) int64 range bin (index into :data:`RANGE_EDGES`) of each cell."""
+    return _geometry_bins(size) // N_SIDES
+
+
 def cell_bins(truth: np.ndarray) -> np.ndarray:
     """(H, W) uint8 true classes -> (H, W) int64 bin index of each cell:
     (range * N_SIDES + side) * N_EDGE + edge."""
@@ -213,9 +218,14 @@ def _field_bank(h: int, w: int, sigma: float) -> np.ndarray:
     return out
 
 
+def error_model_path(mapper: str) -> Path:
+    """Where the shipped error model of a mapper name lives."""
+    return WEIGHTS_DIR / f"map_errors_{mapper}.json"
+
+
 def shipped_error_model(mapper: str) -> ErrorModel:
     """The error model fitted for a mapper name (``indolayout``, ``occant``, ``ans``)."""
-    path = WEIGHTS_DIR / f"map_errors_{mapper}.json"
+    path = error_model_path(mapper)
     if not path.exists():
         have = sorted(p.stem.removeprefix("map_errors_") for p in
                       WEIGHTS_DIR.glob("map_errors_*.json"))

@@ -14,11 +14,11 @@ import numpy as np
 
 from agents.e2e import rule_action
 from agents.global_map import probs_to_channels
+from agents.map_errors import WEIGHTS_DIR
 from agents.map_memory import MapMemory
 from agents.mappers import Mapper
 
-WEIGHTS = Path(__file__).resolve().parent / "weights"
-SHIPPED_MAP_PPO = WEIGHTS / "map_ppo.pt"
+SHIPPED_MAP_PPO = WEIGHTS_DIR / "map_ppo.pt"
 
 
 def load_map_policy(path: str | Path | None = None):

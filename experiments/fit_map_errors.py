@@ -30,11 +30,11 @@ from tqdm import tqdm
 
 from agents.map_errors import (
     RANGE_EDGES,
-    WEIGHTS_DIR,
     ErrorModel,
-    cell_bins,
     confusion_counts,
     error_blob_size,
+    error_model_path,
+    range_bins,
 )
 from pointnav_env.png import write_figure
 from pointnav_env.provenance import provenance, write_atomic, write_json
@@ -126,7 +126,7 @@ def iou(truth: np.ndarray, pred: np.ndarray) -> dict[str, float]:
 def error_rates(truth: np.ndarray, pred: np.ndarray) -> dict[str, list[float]]:
     """Per range bin: missed (true occupied not called occupied) and hallucinated (true
     free called occupied) shares."""
-    rng_bin = cell_bins(np.zeros(truth.shape[-2:], np.uint8)) // 2 // 3
+    rng_bin = range_bins(truth.shape[-1])
     missed, halluc = [], []
     for b in range(len(RANGE_EDGES) - 1):
         sel = np.broadcast_to(rng_bin == b, truth.shape)
@@ -187,15 +187,15 @@ def run(cfg: FitConfig) -> list[dict[str, Any]]:
                            "--frames or --num-scenes")
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
-    rows, examples = [], {}
+    prov = provenance(asdict(cfg))  # before anything is shipped into the tree
+    rows, examples, models = [], {}, {}
     for name in cfg.mappers:
         pred = predictions(name, rgb, cfg.backend)
         model, row = fit_one(name, truth, pred, fit, cfg)
-        model.meta["provenance"] = provenance(asdict(cfg))
+        model.meta["provenance"] = prov
         model.save(out / f"map_errors_{name}.json")
-        if cfg.ship:
-            model.save(WEIGHTS_DIR / f"map_errors_{name}.json")
         rows.append(row)
+        models[name] = model
         held = np.flatnonzero(~fit)[:: max(1, (~fit).sum() // 4)][:4]
         examples[name] = (truth[held], pred[held],
                           np.stack([model.corrupt(t, np.random.default_rng(1))
@@ -203,7 +203,10 @@ def run(cfg: FitConfig) -> list[dict[str, Any]]:
     md = markdown(rows, cfg)
     write_atomic(out / "fit.md", md)
     figure(examples, out / "fit.png")
-    write_json(out / "fit.json", {"rows": rows, "provenance": provenance(asdict(cfg))})
+    write_json(out / "fit.json", {"rows": rows, "provenance": prov})
+    if cfg.ship:  # last: the tree is clean while everything above records its provenance
+        for name, model in models.items():
+            model.save(error_model_path(name))
     print(md)
     return rows
 

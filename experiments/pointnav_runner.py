@@ -118,9 +118,9 @@ def agent_weights(name: str, checkpoints: dict[str, str]) -> dict[str, str]:
         if temperature != 1.0:  # a fitted temperature changes the agent
             out["temperature"] = temperature
     elif mapper in SIMULATED:  # a refitted error model changes the agent
-        from agents.map_errors import WEIGHTS_DIR
+        from agents.map_errors import error_model_path
 
-        out["map_errors"] = file_sha256(WEIGHTS_DIR / f"map_errors_{mapper[4:]}.json")
+        out["map_errors"] = file_sha256(error_model_path(mapper.removeprefix("sim_")))
     if agent.learned_local_policy:
         out["local_policy"] = _weights_sha256(checkpoints.get("local_policy") or SHIPPED)
     if agent.map_ppo:

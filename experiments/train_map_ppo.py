@@ -30,12 +30,13 @@ import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from agents.map_ppo import SHIPPED_MAP_PPO
 from experiments.cli import add_dataclass_args, config_from_args
 from experiments.ppo_common import TrainingClock, progress_callback, timing
 from pointnav_env.provenance import provenance, write_json
 
 ERROR_CYCLE = ("none", "indolayout", "occant", "ans")
-SHIPPED = Path(__file__).resolve().parents[1] / "agents" / "weights" / "map_ppo.pt"
+SHIPPED = SHIPPED_MAP_PPO  # the agent's file (a module name, so tests can point it elsewhere)
 
 
 @dataclass
