@@ -1,9 +1,11 @@
 """The map-PPO policy's network: what it makes of ``IndoMapNav-v0``'s observation
 (:mod:`agents.map_memory`), as a Stable-Baselines3 features extractor.
 
-Each map crop (5, 64, 64) uint8 goes through its own small CNN (four 3 x 3 / 5 x 5
-convolutions of stride 2 down to 4 x 4 x 32, then a 128-unit layer): a few hundred thousand
-weights in all, so that a policy checkpoint stays small enough to commit and resume across
+Each map crop (5, 64, 64) uint8 goes through its own small CNN (a 4 x 4 convolution of
+stride 4, one weight set per 0.2 m patch at the fine scale, then two 3 x 3 of stride 2 down to
+4 x 4 x 64, then a 128-unit layer; 2-4x cheaper to train than four stride-2 layers from full
+resolution, which made PPO's update most of a step's cost): a few hundred thousand weights
+in all, so that a policy checkpoint stays small enough to commit and resume across
 machines. The goal becomes [min(d, 10) / 10, log(1 + d) / 3, cos, sin] of its distance d (m)
 and bearing, and the previous action stays one-hot. SB3's policy / value MLPs sit on top.
 """
@@ -23,11 +25,10 @@ GOAL_FEATURES = 4
 def map_cnn(channels: int, out: int = MAP_FEATURES) -> nn.Sequential:
     """(B, channels, 64, 64) float in [0, 1] -> (B, out)."""
     return nn.Sequential(
-        nn.Conv2d(channels, 16, 5, stride=2, padding=2), nn.ReLU(),   # 32 x 32
-        nn.Conv2d(16, 32, 3, stride=2, padding=1), nn.ReLU(),         # 16 x 16
+        nn.Conv2d(channels, 32, 4, stride=4), nn.ReLU(),              # 16 x 16
         nn.Conv2d(32, 32, 3, stride=2, padding=1), nn.ReLU(),         # 8 x 8
-        nn.Conv2d(32, 32, 3, stride=2, padding=1), nn.ReLU(),         # 4 x 4
-        nn.Flatten(), nn.Linear(32 * 4 * 4, out), nn.ReLU())
+        nn.Conv2d(32, 64, 3, stride=2, padding=1), nn.ReLU(),         # 4 x 4
+        nn.Flatten(), nn.Linear(64 * 4 * 4, out), nn.ReLU())
 
 
 def goal_features(goal: torch.Tensor) -> torch.Tensor:

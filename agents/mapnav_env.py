@@ -21,7 +21,10 @@ those the mapper will give it.
 
 The observation is :class:`agents.map_memory.MapMemory`'s (``map_fine``, ``map_coarse``: (5, 64,
 64) uint8 egocentric crops at 0.05 and 0.2 m; ``goal``; ``prev_action``); ``memory`` holds the
-map (``global_map``, ``trail`` and ``collisions`` are its full maps, for tests and pictures).
+map (``global_map``, ``trail`` and ``collisions`` are its full maps, for tests and pictures);
+``sensors`` is the last step's task observation (``SENSORS``) with the local map as it was
+registered, corruption included: what a teacher that shadows the agent sees
+(:mod:`agents.map_teacher`).
 """
 
 from __future__ import annotations
@@ -96,6 +99,7 @@ class IndoMapNavEnv(gym.Env):
         local = obs["local_map"]
         if self.map_errors is not None:
             local = self.map_errors.corrupt_frame(local)
+        self.sensors = {**obs, "local_map": local}  # what was registered (a teacher's view)
         self.memory.update(classes_to_channels(local), obs["pose"], action)
         return self.memory.observation(obs["pointgoal_with_gps_compass"])
 
