@@ -78,9 +78,11 @@ def unpack_maps(packed: np.ndarray, channels: int) -> dict[str, np.ndarray]:
             for i, k in enumerate(MAP_KEYS)}
 
 
-def discounted_returns(rewards: list[float], gamma: float) -> np.ndarray:
-    """(T,) sum_{t' >= t} gamma^(t' - t) r_t' of one episode."""
-    out, acc = np.zeros(len(rewards), np.float32), 0.0
+def discounted_returns(rewards: list[float], gamma: float, bootstrap: float = 0.0
+                       ) -> np.ndarray:
+    """(T,) sum_{t' >= t} gamma^(t' - t) r_t' of one episode (+ gamma^(T - t) ``bootstrap``,
+    the value after its last step, for an episode cut off)."""
+    out, acc = np.zeros(len(rewards), np.float32), float(bootstrap)
     for t in range(len(rewards) - 1, -1, -1):
         acc = rewards[t] + gamma * acc
         out[t] = acc
@@ -105,7 +107,9 @@ class _Episode:
 def collect(policy, envs, teachers, beta: float, steps: int, gamma: float,
             rng: np.random.Generator, iteration: int) -> tuple[dict[str, np.ndarray], dict]:
     """Drive ``envs`` for ``steps`` steps in all (teacher with probability ``beta``); the
-    labelled samples of the episodes that ended, and their success rate."""
+    labelled samples (those of episodes still running at the end too, their returns
+    bootstrapped with the policy's value), and the success rate of the episodes that
+    ended."""
     import torch
 
     from agents.e2e import MOTIONS
@@ -149,15 +153,21 @@ def collect(policy, envs, teachers, beta: float, steps: int, gamma: float,
         if successes:
             bar.set_postfix(success=f"{np.mean(successes[-200:]):.3f}")
     bar.close()
+    batch = {k: np.stack([o[k] for o in obs]) for k in obs[0]}
+    with torch.no_grad():  # the episodes still running: their returns bootstrapped
+        values = policy.predict_values(policy.obs_to_tensor(batch)[0]).flatten().numpy()
+    done_eps += [(ep, discounted_returns(ep.rewards, gamma, float(v)))
+                 for ep, v in zip(eps, values, strict=True) if ep.labels]
     if not done_eps:
-        raise RuntimeError(f"no episode ended in {steps} steps; raise --steps-per-iteration")
+        raise RuntimeError(f"no labelled step in {steps} steps; raise --steps-per-iteration")
     data = {"maps": np.concatenate([np.stack(e.maps) for e, _ in done_eps]),
             "goal": np.concatenate([np.stack(e.goals) for e, _ in done_eps]).astype(np.float32),
             "prev_action": np.concatenate([np.stack(e.prev) for e, _ in done_eps]
                                           ).astype(np.float32),
             "labels": np.concatenate([np.asarray(e.labels, np.int64) for e, _ in done_eps]),
             "returns": np.concatenate([r for _, r in done_eps])}
-    stats = {"episodes": len(successes), "success": float(np.mean(successes)),
+    stats = {"episodes": len(successes),
+             "success": float(np.mean(successes)) if successes else None,
              "teacher_share": teacher_steps / max(1, steps), "samples": len(data["labels"])}
     return data, stats
 
@@ -192,8 +202,8 @@ def fit(policy, data: dict[str, np.ndarray], cfg: ImitationConfig, optimizer,
             torch.nn.utils.clip_grad_norm_(policy.parameters(), 0.5)
             optimizer.step()
             w = len(idx) / n
-            sums["policy_loss"] += w * float(-log_prob.mean())
-            sums["value_loss"] += w * float(value_loss)
+            sums["policy_loss"] += w * float(-log_prob.mean().detach())
+            sums["value_loss"] += w * float(value_loss.detach())
             sums["agreement"] += w * float(
                 (dist.distribution.probs.argmax(1) == labels).float().mean())
     policy.set_training_mode(False)

@@ -19,7 +19,9 @@ TensorBoard under ``<out>/tb``; ``<out>/last.zip`` and ``<out>/clock.json`` ever
 ``--save-every`` steps (rerunning resumes); ``<out>/summary.json`` at the end. ``--ship``
 writes the policy alone (no optimiser state: 1.1 MB, small enough to commit) to
 ``agents/weights/map_ppo.pt`` with its config and clock; on a fresh machine
-``--resume-from-shipped`` continues from it (Adam's moments restart).
+``--resume-from-shipped`` continues from it (Adam's moments restart). ``--init-from`` starts a
+new run from a policy file's weights (step count 0): the imitation-trained policy of
+``experiments.train_map_imitation``, which PPO then fine-tunes.
 """
 
 from __future__ import annotations
@@ -57,6 +59,7 @@ class MapPPOConfig:
     threads: int = 1
     save_every: int = 50_000
     out: str = "runs/map_ppo"
+    init_from: str = ""               # a policy .pt (e.g. train_map_imitation's) to start from
 
 
 def env_errors(cfg: MapPPOConfig, rank: int) -> str | None:
@@ -91,18 +94,31 @@ def build_model(cfg: MapPPOConfig, env, resume: Path | None):
     if resume is not None and resume.suffix == ".zip":
         return PPO.load(resume, env=env, device="cpu")
     model = _new_model(cfg, env)
+    if resume is None and cfg.init_from:
+        model.policy.load_state_dict(load_policy_weights(Path(cfg.init_from)))
     if resume is not None:
         import json
 
-        from stable_baselines3.common.policies import MultiInputActorCriticPolicy
-
-        shipped = MultiInputActorCriticPolicy.load(resume, device="cpu")
-        model.policy.load_state_dict(shipped.state_dict())
+        model.policy.load_state_dict(load_policy_weights(resume))
         info = json.loads(resume.with_suffix(".json").read_text())
         model.num_timesteps = int(info["timesteps"])
         write_json(Path(cfg.out) / "clock.json", {"seconds": info["train_seconds"],
                                                   "timesteps": info["timesteps"]})
     return model
+
+
+def load_policy_weights(path: Path) -> dict:
+    """The state dict of an SB3 policy file (``policy.save``), with a clear error if it is
+    not one."""
+    from stable_baselines3.common.policies import MultiInputActorCriticPolicy
+
+    if not path.exists():
+        raise FileNotFoundError(f"policy file {path} does not exist")
+    try:
+        return MultiInputActorCriticPolicy.load(path, device="cpu").state_dict()
+    except Exception as e:
+        raise ValueError(f"{path} is not an SB3 policy file ({e}); give the policy.pt that "
+                         "train_map_imitation or train_map_ppo --ship wrote") from e
 
 
 def _new_model(cfg: MapPPOConfig, env):
