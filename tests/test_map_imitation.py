@@ -138,3 +138,17 @@ def test_init_from_a_file_that_is_not_a_policy_fails_clearly(tmp_path):
         train_map_ppo.load_policy_weights(bad)
     with pytest.raises(FileNotFoundError, match="does not exist"):
         train_map_ppo.load_policy_weights(tmp_path / "missing.pt")
+
+
+def test_eval_map_policy_counts_episodes_by_difficulty_and_repeats(tmp_path):
+    from experiments import eval_map_policy
+
+    cfg = imitation.ImitationConfig(n_envs=1, num_scenes=1, map_errors="none")
+    path = tmp_path / "policy.pt"
+    imitation.new_policy(cfg, imitation.make_envs(cfg)).save(path)
+    ecfg = eval_map_policy.EvalConfig(episodes=3, n_envs=3, num_scenes=2, deterministic=True)
+    first = eval_map_policy.evaluate(str(path), ecfg)
+    assert first["overall"]["n"] == 3
+    assert sum(first[d]["n"] for d in ("easy", "medium", "hard") if d in first) == 3
+    assert 0.0 <= first["overall"]["spl"] <= first["overall"]["success"] <= 1.0
+    assert eval_map_policy.evaluate(str(path), ecfg) == first
