@@ -43,6 +43,7 @@ from agents.global_map import (
     obstacle_mask,
     register_into,
 )
+from agents.goal_field import FIELD_SIZE, field_crops
 from agents.map_kernels import refresh_map_bits, unpack_planes
 from pointnav_env.env import MOVE_FORWARD
 from pointnav_env.sensors import MAX_RANGE
@@ -56,9 +57,9 @@ ACTIONS = 4
 BITS_KEPT = (1 << CHANNELS.index("collisions")) | (1 << CHANNELS.index("trail"))
 
 
-def observation_space() -> spaces.Dict:
-    """The ``Dict`` space of :meth:`MapMemory.observation`."""
-    crop = spaces.Box(0, 255, (len(CHANNELS), CROP, CROP), np.uint8)
+def observation_space(goal_field: bool = False) -> spaces.Dict:
+    """The ``Dict`` space of :meth:`MapMemory.observation` (``goal_field``: a sixth channel)."""
+    crop = spaces.Box(0, 255, (len(CHANNELS) + int(goal_field), CROP, CROP), np.uint8)
     return spaces.Dict({
         "map_fine": crop, "map_coarse": crop,
         "goal": spaces.Box(np.array([0.0, -1.0, -1.0], np.float32),
@@ -71,7 +72,8 @@ class MapMemory:
 
     def __init__(self, map_config: GlobalMapConfig | None = None, *, forward_step: float = 0.25,
                  collision_ratio: float = 0.7, collision_length: int = 2,
-                 agent_radius_mark: float = 0.1) -> None:
+                 agent_radius_mark: float = 0.1, goal_field: bool = False) -> None:
+        self.goal_field = bool(goal_field)
         self.map_config = map_config or GlobalMapConfig()
         self.grid = global_grid(self.map_config)
         self.forward_step = float(forward_step)
@@ -130,15 +132,34 @@ class MapMemory:
                               flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
                               borderMode=cv2.BORDER_CONSTANT, borderValue=0)
 
+    def _with_goal_field(self, field_bits: np.ndarray, pointgoal: np.ndarray,
+                         fine: np.ndarray, coarse: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``fine`` and ``coarse`` with the goal-distance field (:mod:`agents.goal_field`) of
+        the (FIELD_SIZE * 4)^2 egocentric crop ``field_bits`` appended as a channel."""
+        planes = unpack_planes(field_bits, len(CHANNELS), COARSE_FACTOR)
+        blocked = (planes[CHANNELS.index("obstacle")] > 0) | (
+            planes[CHANNELS.index("collisions")] > 0)
+        f_fine, f_coarse = field_crops(blocked, pointgoal, CROP, CROP,
+                                       CROP // COARSE_FACTOR)
+        return np.concatenate([fine, f_fine[None]]), np.concatenate([coarse, f_coarse[None]])
+
     def observation(self, pointgoal: np.ndarray) -> dict[str, np.ndarray]:
         """The policy's observation (module docstring) for the ``pointgoal_with_gps_compass``
         reading (distance m, bearing rad CCW)."""
         if self.pose is None:
             raise RuntimeError("update() the map at least once before observation()")
-        big = self._crop_bits(CROP * COARSE_FACTOR, FINE_RESOLUTION)  # 12.8 m at 0.05 m
-        lo = (CROP * COARSE_FACTOR - CROP) // 2
+        side = CROP * COARSE_FACTOR  # 12.8 m at 0.05 m
+        if self.goal_field:  # 25.6 m, whose centre is the 12.8 m crop
+            field_bits = self._crop_bits(FIELD_SIZE * COARSE_FACTOR, FINE_RESOLUTION)
+            lo = (len(field_bits) - side) // 2
+            big = field_bits[lo:lo + side, lo:lo + side]
+        else:
+            big = self._crop_bits(side, FINE_RESOLUTION)
+        lo = (side - CROP) // 2
         fine = unpack_planes(big[lo:lo + CROP, lo:lo + CROP], len(CHANNELS), 1)  # its centre
         coarse = unpack_planes(big, len(CHANNELS), COARSE_FACTOR)
+        if self.goal_field:
+            fine, coarse = self._with_goal_field(field_bits, pointgoal, fine, coarse)
         rho, phi = float(pointgoal[0]), float(pointgoal[1])
         prev = np.zeros(ACTIONS + 1, np.float32)
         prev[ACTIONS if self.prev_action is None else self.prev_action] = 1.0

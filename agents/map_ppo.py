@@ -15,7 +15,7 @@ import numpy as np
 from agents.e2e import rule_action
 from agents.global_map import probs_to_channels
 from agents.map_errors import WEIGHTS_DIR
-from agents.map_memory import MapMemory
+from agents.map_memory import CHANNELS, MapMemory
 from agents.mappers import Mapper
 
 SHIPPED_MAP_PPO = WEIGHTS_DIR / "map_ppo.pt"
@@ -49,7 +49,9 @@ class MapPPOAgent:
                  deterministic: bool = False, seed: int = 0, forward_step: float = 0.25) -> None:
         self.mapper, self.policy = mapper, load_map_policy(path)
         self.name = f"{mapper.name}@map_ppo"
-        self.memory = MapMemory(forward_step=forward_step)
+        channels = self.policy.observation_space["map_fine"].shape[0]
+        self.memory = MapMemory(forward_step=forward_step,
+                                goal_field=channels == len(CHANNELS) + 1)
         self.deterministic = bool(deterministic)
         self.rng = np.random.default_rng(seed)
         self._last: int | None = None

@@ -19,12 +19,13 @@ train frames by ``experiments.fit_map_errors``; draws seeded by the frame, so th
 always gives the same map, as a mapper's does), so that a policy trained here sees maps like
 those the mapper will give it.
 
-The observation is :class:`agents.map_memory.MapMemory`'s (``map_fine``, ``map_coarse``: (5, 64,
-64) uint8 egocentric crops at 0.05 and 0.2 m; ``goal``; ``prev_action``); ``memory`` holds the
-map (``global_map``, ``trail`` and ``collisions`` are its full maps, for tests and pictures);
-``sensors`` is the last step's task observation (``SENSORS``) with the local map as it was
-registered, corruption included: what a teacher that shadows the agent sees
-(:mod:`agents.map_teacher`).
+The observation is :class:`agents.map_memory.MapMemory`'s (``map_fine``, ``map_coarse``:
+(5, 64, 64) uint8 egocentric crops at 0.05 and 0.2 m, with ``goal_field=True`` a sixth
+channel, the goal-distance field of the map, :mod:`agents.goal_field`; ``goal``;
+``prev_action``); ``memory`` holds the map (``global_map``, ``trail`` and ``collisions`` are
+its full maps, for tests and pictures); ``sensors`` is the last step's task observation
+(``SENSORS``) with the local map as it was registered, corruption included: what a teacher
+that shadows the agent sees (:mod:`agents.map_teacher`).
 """
 
 from __future__ import annotations
@@ -54,7 +55,7 @@ class IndoMapNavEnv(gym.Env):
     def __init__(self, split: str = "train", *, map_config: GlobalMapConfig | None = None,
                  collision_ratio: float = 0.7, collision_length: int = 2,
                  agent_radius_mark: float = 0.1, map_errors: str | ErrorModel | None = None,
-                 **pointnav: Any) -> None:
+                 goal_field: bool = False, **pointnav: Any) -> None:
         if "sensors" in pointnav:
             raise ValueError("IndoMapNav-v0 chooses its own sensors; drop sensors=")
         self.map_errors = (shipped_error_model(map_errors) if isinstance(map_errors, str)
@@ -63,10 +64,11 @@ class IndoMapNavEnv(gym.Env):
         self.memory = MapMemory(map_config, forward_step=self.task.config.forward_step,
                                 collision_ratio=collision_ratio,
                                 collision_length=collision_length,
-                                agent_radius_mark=agent_radius_mark)
+                                agent_radius_mark=agent_radius_mark,
+                                goal_field=goal_field)
         self.map_config = self.memory.map_config
         self.action_space = spaces.Discrete(ACTIONS)
-        self.observation_space = observation_space()
+        self.observation_space = observation_space(goal_field)
 
     # --- gym API ------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None

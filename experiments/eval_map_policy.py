@@ -39,12 +39,15 @@ def evaluate(policy_path: str, cfg: EvalConfig) -> dict:
     """Success and SPL (overall and by difficulty) of ``cfg.episodes`` episodes."""
     import torch
 
+    from agents.map_memory import CHANNELS
     from agents.map_ppo import load_map_policy
     from experiments.train_map_ppo import MapPPOConfig, make_env
 
     torch.set_num_threads(1)
     policy = load_map_policy(policy_path)
-    ppo = MapPPOConfig(num_scenes=cfg.num_scenes, map_errors=cfg.map_errors, seed=cfg.seed)
+    goal_field = policy.observation_space["map_fine"].shape[0] > len(CHANNELS)
+    ppo = MapPPOConfig(num_scenes=cfg.num_scenes, map_errors=cfg.map_errors, seed=cfg.seed,
+                       goal_field=goal_field)
     envs = [make_env(ppo, r) for r in range(cfg.n_envs)]
     obs = [e.reset(seed=cfg.seed * 1000 + r)[0] for r, e in enumerate(envs)]
     rng = np.random.default_rng(cfg.seed)

@@ -16,7 +16,7 @@ the teacher's motion (:class:`agents.map_teacher.NavigatorTeacher`, which plans 
 map), and the aggregate of all iterations trains the policy for ``epochs`` epochs: cross
 entropy on the labels, and the value head on the episodes' discounted returns (so that PPO
 starts from a critic that fits the policy). The maps are stored bit-packed (one byte a cell
-for the five channels).
+for the five binary channels; the goal field, with ``--goal-field true``, as it is).
 
 Resumable: each iteration's data (``<out>/data_<k>.npz``) and policy (``<out>/policy_<k>.pt``)
 are kept, and a rerun continues after the last finished one. ``<out>/log.jsonl`` has each
@@ -53,6 +53,7 @@ class ImitationConfig:
     num_scenes: int = 60
     episodes_per_scene: int = 20
     map_errors: str = "mix"     # as train_map_ppo's
+    goal_field: bool = False    # the goal-distance channel (agents.goal_field)
     seed: int = 0
     lr: float = 5e-4
     batch_size: int = 256
@@ -64,18 +65,33 @@ class ImitationConfig:
 
 # --- bit-packed samples ------------------------------------------------------------------
 def pack_maps(obs: dict[str, np.ndarray]) -> np.ndarray:
-    """(2, 64, 64) uint8: bit c of a cell is channel c of ``map_fine`` / ``map_coarse``."""
-    shifts = np.arange(obs["map_fine"].shape[0], dtype=np.uint8)[:, None, None]
-    return np.stack([np.bitwise_or.reduce((obs[k] > 0).astype(np.uint8) << shifts, axis=0)
-                     for k in MAP_KEYS])
+    """(2, 64, 64) uint8: bit c of a cell is binary channel c (``agents.map_memory.CHANNELS``)
+    of ``map_fine`` / ``map_coarse``."""
+    from agents.map_memory import CHANNELS
+
+    shifts = np.arange(len(CHANNELS), dtype=np.uint8)[:, None, None]
+    return np.stack([np.bitwise_or.reduce((obs[k][:len(CHANNELS)] > 0).astype(np.uint8)
+                                          << shifts, axis=0) for k in MAP_KEYS])
 
 
-def unpack_maps(packed: np.ndarray, channels: int) -> dict[str, np.ndarray]:
-    """(B, 2, 64, 64) packed -> ``map_fine`` / ``map_coarse`` (B, channels, 64, 64) uint8
-    in {0, 255}, the env's encoding."""
-    shifts = np.arange(channels, dtype=np.uint8)[None, :, None, None]
-    return {k: ((packed[:, i, None] >> shifts) & 1) * np.uint8(255)
-            for i, k in enumerate(MAP_KEYS)}
+def field_maps(obs: dict[str, np.ndarray]) -> np.ndarray:
+    """(2, 64, 64) uint8: the goal-distance channel of ``map_fine`` / ``map_coarse``."""
+    return np.stack([obs[k][-1] for k in MAP_KEYS])
+
+
+def unpack_maps(packed: np.ndarray, field: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """(B, 2, 64, 64) packed (and the (B, 2, 64, 64) goal field, if any) -> ``map_fine`` /
+    ``map_coarse`` (B, channels, 64, 64) uint8, binary channels in {0, 255}: the env's
+    encoding."""
+    from agents.map_memory import CHANNELS
+
+    shifts = np.arange(len(CHANNELS), dtype=np.uint8)[None, :, None, None]
+    out = {k: ((packed[:, i, None] >> shifts) & 1) * np.uint8(255)
+           for i, k in enumerate(MAP_KEYS)}
+    if field is not None:
+        out = {k: np.concatenate([v, field[:, i, None]], axis=1)
+               for i, (k, v) in enumerate(out.items())}
+    return out
 
 
 def discounted_returns(rewards: list[float], gamma: float, bootstrap: float = 0.0
@@ -95,13 +111,14 @@ def make_envs(cfg: ImitationConfig):
 
     ppo = MapPPOConfig(n_envs=cfg.n_envs, num_scenes=cfg.num_scenes,
                        episodes_per_scene=cfg.episodes_per_scene, map_errors=cfg.map_errors,
-                       seed=cfg.seed)
+                       seed=cfg.seed, goal_field=cfg.goal_field)
     return [make_env(ppo, r) for r in range(cfg.n_envs)]
 
 
 class _Episode:
     def __init__(self) -> None:
         self.maps, self.goals, self.prev, self.labels, self.rewards = [], [], [], [], []
+        self.fields: list[np.ndarray] = []
 
 
 def collect(policy, envs, teachers, beta: float, steps: int, gamma: float,
@@ -113,8 +130,10 @@ def collect(policy, envs, teachers, beta: float, steps: int, gamma: float,
     import torch
 
     from agents.e2e import MOTIONS
+    from agents.map_memory import CHANNELS
 
     obs = [e.reset()[0] for e in envs]
+    with_field = obs[0]["map_fine"].shape[0] > len(CHANNELS)
     for k, t in enumerate(teachers):
         t.reset(seed=iteration * 10 ** 6 + k)
     eps = [_Episode() for _ in envs]
@@ -133,6 +152,8 @@ def collect(policy, envs, teachers, beta: float, steps: int, gamma: float,
             motion = lab if use_teacher else int(student[i])
             if lab is not None:
                 ep.maps.append(pack_maps(obs[i]))
+                if with_field:
+                    ep.fields.append(field_maps(obs[i]))
                 ep.goals.append(obs[i]["goal"])
                 ep.prev.append(obs[i]["prev_action"])
                 ep.labels.append(lab)
@@ -166,6 +187,8 @@ def collect(policy, envs, teachers, beta: float, steps: int, gamma: float,
                                           ).astype(np.float32),
             "labels": np.concatenate([np.asarray(e.labels, np.int64) for e, _ in done_eps]),
             "returns": np.concatenate([r for _, r in done_eps])}
+    if with_field:
+        data["field"] = np.concatenate([np.stack(e.fields) for e, _ in done_eps])
     stats = {"episodes": len(successes),
              "success": float(np.mean(successes)) if successes else None,
              "teacher_share": teacher_steps / max(1, steps), "samples": len(data["labels"])}
@@ -179,7 +202,6 @@ def fit(policy, data: dict[str, np.ndarray], cfg: ImitationConfig, optimizer,
     returns; mean losses and label agreement of the last epoch."""
     import torch
 
-    channels = policy.observation_space["map_fine"].shape[0]
     n = len(data["labels"])
     policy.set_training_mode(True)
     for epoch in range(cfg.epochs):
@@ -188,7 +210,8 @@ def fit(policy, data: dict[str, np.ndarray], cfg: ImitationConfig, optimizer,
         batches = range(0, n, cfg.batch_size)
         for lo in tqdm(batches, desc=f"BC epoch {epoch}", mininterval=1.0, leave=False):
             idx = np.sort(order[lo:lo + cfg.batch_size])
-            obs = {**unpack_maps(data["maps"][idx], channels), "goal": data["goal"][idx],
+            field = data["field"][idx] if "field" in data else None
+            obs = {**unpack_maps(data["maps"][idx], field), "goal": data["goal"][idx],
                    "prev_action": data["prev_action"][idx]}
             tensor, _ = policy.obs_to_tensor(obs)
             labels = torch.as_tensor(data["labels"][idx])
@@ -224,7 +247,8 @@ def new_policy(cfg: ImitationConfig, envs):
     from experiments.train_map_ppo import MapPPOConfig, _new_model
 
     vec = DummyVecEnv([lambda e=e: e for e in envs])
-    return _new_model(MapPPOConfig(seed=cfg.seed, out=cfg.out), vec).policy
+    return _new_model(MapPPOConfig(seed=cfg.seed, out=cfg.out, goal_field=cfg.goal_field),
+                      vec).policy
 
 
 def load_data(out: Path, k: int) -> dict[str, np.ndarray]:

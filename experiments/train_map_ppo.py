@@ -59,6 +59,7 @@ class MapPPOConfig:
     threads: int = 1
     save_every: int = 50_000
     out: str = "runs/map_ppo"
+    goal_field: bool = False          # the goal-distance channel (agents.goal_field)
     init_from: str = ""               # a policy .pt (e.g. train_map_imitation's) to start from
 
 
@@ -80,7 +81,8 @@ def make_env(cfg: MapPPOConfig, rank: int):
 
     env = gym.make("IndoMapNav-v0", split="train", num_scenes=cfg.num_scenes, balanced=True,
                    episodes_per_scene=cfg.episodes_per_scene,
-                   map_errors=env_errors(cfg, rank), disable_env_checker=True)
+                   map_errors=env_errors(cfg, rank), goal_field=cfg.goal_field,
+                   disable_env_checker=True)
     env = AutoStop(env, goal_key="goal")
     env.reset(seed=cfg.seed * 1000 + rank)
     return Monitor(env)

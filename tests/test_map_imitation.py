@@ -28,9 +28,16 @@ def test_packed_maps_round_trip():
            for k in imitation.MAP_KEYS}
     packed = imitation.pack_maps(obs)
     assert packed.shape == (2, 64, 64) and packed.dtype == np.uint8
-    back = imitation.unpack_maps(packed[None], 5)
+    back = imitation.unpack_maps(packed[None])
     for k in imitation.MAP_KEYS:
         assert back[k].dtype == np.uint8 and np.array_equal(back[k][0], obs[k])
+    # with the goal field as a sixth, graded channel
+    with_field = {k: np.concatenate([v, rng.integers(0, 256, (1, 64, 64), dtype=np.uint8)])
+                  for k, v in obs.items()}
+    back = imitation.unpack_maps(imitation.pack_maps(with_field)[None],
+                                 imitation.field_maps(with_field)[None])
+    for k in imitation.MAP_KEYS:
+        assert np.array_equal(back[k][0], with_field[k])
 
 
 def test_discounted_returns():
@@ -152,3 +159,17 @@ def test_eval_map_policy_counts_episodes_by_difficulty_and_repeats(tmp_path):
     assert sum(first[d]["n"] for d in ("easy", "medium", "hard") if d in first) == 3
     assert 0.0 <= first["overall"]["spl"] <= first["overall"]["success"] <= 1.0
     assert eval_map_policy.evaluate(str(path), ecfg) == first
+
+
+def test_agent_keeps_the_goal_field_its_policy_was_trained_with(tmp_path):
+    from agents.map_ppo import MapPPOAgent
+
+    for goal_field in (False, True):
+        cfg = imitation.ImitationConfig(n_envs=1, num_scenes=1, map_errors="none",
+                                        goal_field=goal_field)
+        envs = imitation.make_envs(cfg)
+        assert envs[0].observation_space["map_fine"].shape[0] == 5 + int(goal_field)
+        path = tmp_path / f"policy_{goal_field}.pt"
+        imitation.new_policy(cfg, envs).save(path)
+        agent = MapPPOAgent(make_mapper("oracle"), path)
+        assert agent.memory.goal_field is goal_field
